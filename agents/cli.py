@@ -1,0 +1,105 @@
+"""The `ultra-spine` command line: one entry point, one subcommand per tool."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from ultra_spine_env.errors import UltraSpineError
+
+
+def _add_ik(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("ik", help="inverse statics at a pose of the paper's pose family")
+    p.add_argument("--bend-x", type=float, default=0.0, help="theta_x per gap [rad] (tips toward +x)")
+    p.add_argument("--bend-y", type=float, default=0.0, help="theta_y per gap [rad] (tips toward +y)")
+    p.add_argument("--twist", type=float, default=0.0, help="psi per gap [rad] about the spine axis")
+    p.add_argument("--mode", choices=("exact", "paper"), default="exact", help="load model (DESIGN.md §3)")
+    p.add_argument(
+        "--cable-model",
+        choices=("segmented", "routed"),
+        default=None,
+        help="cable model (default: the config's)",
+    )
+    p.add_argument("--config", default="paper", help="spine config name or path (default: paper)")
+    p.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    p.add_argument(
+        "--check-physics",
+        action="store_true",
+        help="hold the IK rest lengths in MuJoCo for 2 s and report the drift",
+    )
+    p.set_defaults(func=_run_ik)
+
+
+def _check_angle(name: str, value: float, limit: float = 1.0) -> None:
+    import math
+
+    if not math.isfinite(value) or abs(value) > limit:
+        raise SystemExit(f"ultra-spine ik: {name} = {value!r} rad per gap is outside [-{limit}, {limit}]")
+
+
+def _run_ik(args: argparse.Namespace) -> int:
+    from ultra_spine_env.config import load_spine_config
+    from ultra_spine_env.statics import InverseStatics
+
+    for name in ("bend_x", "bend_y", "twist"):
+        _check_angle("--" + name.replace("_", "-"), getattr(args, name))
+    cfg = load_spine_config(args.config)
+    ik = InverseStatics(cfg, args.cable_model, args.mode)
+    sol = ik.solve(args.bend_x, args.bend_y, args.twist)
+    out = sol.to_dict()
+    if args.check_physics:
+        from ultra_spine_env.checks import hold_drift
+        from ultra_spine_env.physics import SpinePhysics
+
+        out.update(hold_drift(SpinePhysics.from_config(cfg, ik.cable_model), sol))
+    if args.json:
+        print(json.dumps(out, indent=2))
+        return 0
+    print(
+        f"inverse statics: mode={sol.mode} cable_model={sol.cable_model} "
+        f"theta_x={args.bend_x} theta_y={args.bend_y} psi={args.twist} [rad per gap]"
+    )
+    print(f"{'cable':<18}{'length [m]':>12}{'q [N/m]':>11}{'tension [N]':>13}{'rest length [m]':>17}")
+    for name, c in out["cables"].items():
+        print(
+            f"{name:<18}{c['length_m']:>12.5f}{c['force_density_N_per_m']:>11.2f}{c['tension_N']:>13.3f}"
+            f"{c['rest_length_m']:>17.5f}"
+        )
+    print(f"equilibrium residual |A q - p|: {sol.residual:.3e}")
+    if args.check_physics:
+        print(
+            f"MuJoCo check: tension error {out['tension_error_N']:.3e} N, "
+            f"drift over {out['seconds']:g} s {out['hold_drift_m']:.3e} m, diverged={out['diverged']}"
+        )
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of `ultra-spine` and its subcommands."""
+    parser = argparse.ArgumentParser(prog="ultra-spine", description=__doc__)
+    sub = parser.add_subparsers(dest="command", required=True)
+    _add_ik(sub)
+    for extra in _EXTRA_COMMANDS:
+        extra(sub)
+    return parser
+
+
+#: Subcommands registered by other modules (evaluate, record, paper, bench).
+_EXTRA_COMMANDS: list = []
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of `ultra-spine`."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except UltraSpineError as err:
+        print(f"ultra-spine {args.command}: {type(err).__name__}: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

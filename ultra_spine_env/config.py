@@ -1,0 +1,206 @@
+"""Configuration as data: YAML files loaded into frozen, typed dataclasses.
+
+Every field declares its type and its allowed range in the dataclass metadata; `from_mapping`
+checks unknown keys, types and ranges and raises `ConfigError` naming the file, the key, the value
+and what was expected.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from .errors import ConfigError
+
+T = TypeVar("T")
+
+#: The repository's `configs/` folder (the package is installed in editable mode from the repo).
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"
+
+
+def spec(
+    doc: str,
+    *,
+    lo: float | None = None,
+    hi: float | None = None,
+    lo_open: bool = False,
+    choices: tuple | None = None,
+    default: Any = dataclasses.MISSING,
+) -> Any:
+    """A dataclass field with a docstring, a numeric range and/or a set of choices."""
+    meta = {"doc": doc, "lo": lo, "hi": hi, "lo_open": lo_open, "choices": choices}
+    if default is dataclasses.MISSING:
+        return dataclasses.field(metadata=meta)
+    if isinstance(default, (list, dict, set)):
+        return dataclasses.field(default_factory=lambda: type(default)(default), metadata=meta)
+    return dataclasses.field(default=default, metadata=meta)
+
+
+def _expected_range(meta: Mapping[str, Any]) -> str:
+    lo, hi = meta.get("lo"), meta.get("hi")
+    left = "(" if meta.get("lo_open") else "["
+    if lo is None and hi is None:
+        return ""
+    return f"{left}{'-inf' if lo is None else lo}, {'inf' if hi is None else hi}]"
+
+
+def _check_value(value: Any, tp: Any, meta: Mapping[str, Any], key: str, source: str | None) -> Any:
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        non_none = [a for a in args if a is not type(None)]
+        return _check_value(value, non_none[0], meta, key, source)
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"expected a list, got {value!r}", source=source, key=key)
+        item_tp = args[0] if args else Any
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_check_value(v, item_tp, meta, f"{key}[{i}]", source) for i, v in enumerate(value))
+        if len(args) != len(value):
+            raise ConfigError(f"expected a list of {len(args)} values, got {value!r}", source=source, key=key)
+        return tuple(_check_value(v, a, meta, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(args, value)))
+    if dataclasses.is_dataclass(tp):
+        return from_mapping(tp, value, source=source, prefix=f"{key}.")
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"expected true or false, got {value!r}", source=source, key=key)
+        return value
+    if tp in (int, float):
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"expected a number, got {value!r}", source=source, key=key)
+        if tp is int and not float(value).is_integer():
+            raise ConfigError(f"expected a whole number, got {value!r}", source=source, key=key)
+        value = tp(value)
+        if not math.isfinite(value):
+            raise ConfigError(f"expected a finite number, got {value!r}", source=source, key=key)
+        lo, hi = meta.get("lo"), meta.get("hi")
+        bad = (lo is not None and (value <= lo if meta.get("lo_open") else value < lo)) or (
+            hi is not None and value > hi
+        )
+        if bad:
+            raise ConfigError(
+                f"value {value!r} is out of range, expected {_expected_range(meta)}", source=source, key=key
+            )
+        return value
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"expected a string, got {value!r}", source=source, key=key)
+        choices = meta.get("choices")
+        if choices and value not in choices:
+            raise ConfigError(f"value {value!r} is not one of {list(choices)}", source=source, key=key)
+        return value
+    if tp is Any or tp is dict or origin is dict:
+        return value
+    raise TypeError(f"unsupported config field type {tp!r} for {key}")
+
+
+def from_mapping(cls: type[T], data: Any, *, source: str | Path | None = None, prefix: str = "") -> T:
+    """Build the frozen dataclass `cls` from a mapping, checking keys, types and ranges.
+
+    Raises:
+        ConfigError: unknown key, missing key, wrong type, or value out of range.
+    """
+    source = str(source) if source is not None else None
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"expected a mapping of keys, got {data!r}", source=source, key=prefix.rstrip(".") or None)
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    unknown = sorted(set(data) - set(fields))
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {unknown}; expected keys are {sorted(fields)}",
+            source=source,
+            key=prefix + str(unknown[0]),
+        )
+    kwargs = {}
+    for name, f in fields.items():
+        key = prefix + name
+        if name not in data:
+            if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:
+                raise ConfigError("missing required key", source=source, key=key)
+            continue
+        kwargs[name] = _check_value(data[name], hints[name], f.metadata, key, source)
+    obj = cls(**kwargs)
+    check = getattr(obj, "validate", None)
+    if check is not None:
+        try:
+            check()
+        except ConfigError as err:
+            if err.source is None:
+                raise ConfigError(str(err), source=source, key=None) from None
+            raise
+    return obj
+
+
+def load_yaml(path: str | Path) -> Any:
+    """Read a YAML file; a missing file or a YAML syntax error becomes a `ConfigError`."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"config file not found: {path}", source=str(path))
+    try:
+        with path.open() as fh:
+            return yaml.safe_load(fh)
+    except yaml.YAMLError as err:
+        raise ConfigError(f"not valid YAML: {err}", source=str(path)) from None
+
+
+def resolve_config(path_or_name: str | Path, kind: str) -> Path:
+    """A config path, or the name of one under `configs/<kind>/` (with or without `.yaml`)."""
+    p = Path(path_or_name)
+    if p.suffix in (".yaml", ".yml") and p.exists():
+        return p
+    candidate = CONFIG_DIR / kind / (p.name if p.suffix else f"{p.name}.yaml")
+    if candidate.exists():
+        return candidate
+    if p.exists():
+        return p
+    raise ConfigError(f"no config '{path_or_name}' (looked for the file and for {candidate})", source=str(path_or_name))
+
+
+@dataclasses.dataclass(frozen=True)
+class SpineConfig:
+    """The robot's numbers (DESIGN.md §1). Units in brackets."""
+
+    n_vertebrae: int = spec("vertebra count, the bottom one fixed", lo=2, hi=50)
+    edge_length: float = spec("tetrahedron edge length L [m]", lo=0.0, lo_open=True, hi=10.0)
+    spacing: float = spec("upright centroid-to-centroid spacing [m]", lo=0.0, lo_open=True, hi=10.0)
+    mass: float = spec("mass of one vertebra [kg]", lo=0.0, lo_open=True, hi=1000.0)
+    stiffness: float = spec("spring constant K of every cable [N/m]", lo=0.0, lo_open=True, hi=1e7)
+    damping: float = spec("cable damping [N s/m] (NTRT's value; not in the paper)", lo=0.0, hi=1e5)
+    q_min: float = spec("minimum cable force density of the inverse statics [N/m]", lo=0.0, hi=1e6)
+    gravity: float = spec("gravitational acceleration along -z [m/s^2]", lo=0.0, hi=100.0)
+    cable_model: str = spec("cable model", choices=("segmented", "routed"))
+    timestep: float = spec("MuJoCo timestep [s]", lo=0.0, lo_open=True, hi=0.01, default=0.001)
+    rod_radius: float = spec("visual radius of the vertebra rods [m]", lo=0.0, lo_open=True, hi=1.0, default=0.005)
+    tension_limit: float = spec(
+        "cable tension limit [N] (an episode ends above it)", lo=0.0, lo_open=True, hi=1e7, default=300.0
+    )
+
+    @property
+    def height(self) -> float:
+        """Tetrahedron height h = L / sqrt(2) [m]."""
+        return self.edge_length / math.sqrt(2.0)
+
+    def replace(self, **changes: Any) -> SpineConfig:
+        """A copy with some fields changed, validated like a loaded file."""
+        data = dataclasses.asdict(self)
+        data.update(changes)
+        return from_mapping(SpineConfig, data, source="<override>")
+
+
+def load_spine_config(path_or_name: str | Path = "paper", **overrides: Any) -> SpineConfig:
+    """Load `configs/spine/<name>.yaml` (or a path) into a `SpineConfig`; keyword overrides win."""
+    path = resolve_config(path_or_name, "spine")
+    data = load_yaml(path)
+    if isinstance(data, Mapping) and overrides:
+        data = {**data, **overrides}
+    return from_mapping(SpineConfig, data, source=path)

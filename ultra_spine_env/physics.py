@@ -1,0 +1,165 @@
+"""Named accessors to the MuJoCo state of the spine, so no caller indexes MuJoCo arrays.
+
+Ids and addresses are resolved by name once, at construction.
+"""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+
+from .config import SpineConfig
+from .model import SpineModel, build_model, site_name
+from .rotations import quat_to_mat
+
+
+class SpinePhysics:
+    """The spine's MuJoCo model and data with named, documented accessors."""
+
+    def __init__(self, spine: SpineModel):
+        self.spine = spine
+        self.model = spine.model
+        self.data = mujoco.MjData(self.model)
+        self.cfg = spine.cfg
+        m = self.model
+        n = self.cfg.n_vertebrae
+        names = spine.cable_names
+        self.tendon_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, c) for c in names])
+        self.actuator_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, f"spring_{c}") for c in names])
+        self.body_ids = np.array([mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, f"vertebra_{i}") for i in range(n)])
+        joints = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"vertebra_{i}_free") for i in range(1, n)]
+        self.qpos_adr = np.array([m.jnt_qposadr[j] for j in joints])
+        self.qvel_adr = np.array([m.jnt_dofadr[j] for j in joints])
+        self._qpos_idx = (self.qpos_adr[:, None] + np.arange(7)).ravel()
+        self._qvel_idx = (self.qvel_adr[:, None] + np.arange(6)).ravel()
+        self.site_ids = np.array(
+            [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site_name(i, j)) for j in range(4)] for i in range(n)]
+        )
+        if (self.tendon_ids < 0).any() or (self.actuator_ids < 0).any() or (self.body_ids < 0).any():
+            raise RuntimeError("model is missing a named tendon, actuator or body")
+        self.base_pos = m.body_pos[self.body_ids[0]].copy()
+        self.base_R = quat_to_mat(m.body_quat[self.body_ids[0]])
+        self.default_mass = m.body_mass[self.body_ids].copy()
+        self.default_inertia = m.body_inertia[self.body_ids].copy()
+
+    @classmethod
+    def from_config(cls, cfg: SpineConfig, cable_model: str | None = None) -> SpinePhysics:
+        """Build the model for `cfg` and wrap it."""
+        return cls(build_model(cfg, cable_model))
+
+    @property
+    def cable_names(self) -> tuple[str, ...]:
+        """Cable names, in the order of every per-cable array."""
+        return self.spine.cable_names
+
+    @property
+    def n_cables(self) -> int:
+        """Number of cables."""
+        return len(self.tendon_ids)
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s]."""
+        return float(self.data.time)
+
+    # --- cables ---
+    def cable_lengths(self) -> np.ndarray:
+        """Path length of every cable [m] (as of the last forward pass)."""
+        return self.data.ten_length[self.tendon_ids].copy()
+
+    def cable_velocities(self) -> np.ndarray:
+        """Rate of change of every cable's length [m/s]."""
+        return self.data.ten_velocity[self.tendon_ids].copy()
+
+    def cable_tensions(self) -> np.ndarray:
+        """Tension of every cable [N]: K (L - L0) + b dL/dt where positive, exactly 0 when slack."""
+        return -self.data.actuator_force[self.actuator_ids]
+
+    def rest_lengths(self) -> np.ndarray:
+        """Rest length L0 of every cable [m]."""
+        return self.data.ctrl[self.actuator_ids].copy()
+
+    def set_rest_lengths(self, rest_lengths: np.ndarray) -> None:
+        """Set every cable's rest length L0 [m]."""
+        self.data.ctrl[self.actuator_ids] = rest_lengths
+
+    def set_cable_stiffness(self, stiffness: np.ndarray) -> None:
+        """Set every cable's spring constant K [N/m] (scalar or per cable)."""
+        k = np.broadcast_to(np.asarray(stiffness, dtype=float), (self.n_cables,))
+        self.model.actuator_gainprm[self.actuator_ids, 0] = k
+        self.model.actuator_biasprm[self.actuator_ids, 1] = -k
+
+    def set_cable_damping(self, damping: np.ndarray) -> None:
+        """Set every cable's damping b [N s/m] (scalar or per cable)."""
+        b = np.broadcast_to(np.asarray(damping, dtype=float), (self.n_cables,))
+        self.model.actuator_biasprm[self.actuator_ids, 2] = -b
+
+    def set_vertebra_masses(self, scale: np.ndarray) -> None:
+        """Scale each moving vertebra's mass and inertia by `scale` ((n-1,) or scalar) from the config."""
+        s = np.broadcast_to(np.asarray(scale, dtype=float), (len(self.body_ids) - 1,))
+        ids = self.body_ids[1:]
+        self.model.body_mass[ids] = self.default_mass[1:] * s
+        self.model.body_inertia[ids] = self.default_inertia[1:] * s[:, None]
+
+    # --- vertebrae ---
+    def vertebra_poses(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rotations (n, 3, 3) and centroid positions (n, 3) [m] of all vertebrae, world frame."""
+        q = self.data.qpos[self._qpos_idx].reshape(-1, 7)
+        n = len(self.body_ids)
+        R = np.empty((n, 3, 3))
+        p = np.empty((n, 3))
+        R[0], p[0] = self.base_R, self.base_pos
+        R[1:] = quat_to_mat(q[:, 3:])
+        p[1:] = q[:, :3]
+        return R, p
+
+    def vertebra_quaternions(self) -> np.ndarray:
+        """Unit quaternions (w, x, y, z) of the moving vertebrae, (n-1, 4)."""
+        return self.data.qpos[self._qpos_idx].reshape(-1, 7)[:, 3:].copy()
+
+    def vertebra_velocities(self) -> tuple[np.ndarray, np.ndarray]:
+        """Linear velocities (n-1, 3) [m/s, world frame] and angular velocities (n-1, 3) [rad/s, body
+        frame] of the moving vertebrae (MuJoCo's free-joint convention)."""
+        v = self.data.qvel[self._qvel_idx].reshape(-1, 6)
+        return v[:, :3].copy(), v[:, 3:].copy()
+
+    def node_positions(self) -> np.ndarray:
+        """World positions of every node (n, 4, 3) [m] (as of the last forward pass)."""
+        return self.data.site_xpos[self.site_ids].copy()
+
+    def set_vertebra_poses(self, R: np.ndarray, p: np.ndarray) -> None:
+        """Place the moving vertebrae at poses R (n, 3, 3), p (n, 3) (index 0, the base, is ignored),
+        at rest, and run a forward pass."""
+        from .rotations import mat_to_quat
+
+        q = np.empty((len(self.body_ids) - 1, 7))
+        q[:, :3] = p[1:]
+        q[:, 3:] = [mat_to_quat(Ri) for Ri in R[1:]]
+        self.data.qpos[self._qpos_idx] = q.ravel()
+        self.data.qvel[:] = 0.0
+        self.data.qacc_warmstart[:] = 0.0
+        self.forward()
+
+    # --- stepping ---
+    def forward(self) -> None:
+        """Recompute every derived quantity (lengths, tensions, site positions) for the current state."""
+        mujoco.mj_forward(self.model, self.data)
+
+    def step(self, n: int = 1) -> None:
+        """Advance the simulation by `n` timesteps."""
+        mujoco.mj_step(self.model, self.data, n)
+
+    def reset(self) -> None:
+        """Reset the MuJoCo data to the model's upright pose, at rest (rest lengths kept)."""
+        ctrl = self.data.ctrl.copy()
+        mujoco.mj_resetData(self.model, self.data)
+        self.data.ctrl[:] = ctrl
+        self.forward()
+
+    def state_is_finite(self) -> bool:
+        """True when positions and velocities are all finite."""
+        return bool(np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+
+    def has_warning(self) -> bool:
+        """True when MuJoCo raised an instability warning (bad qacc) since the last reset."""
+        return bool(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)

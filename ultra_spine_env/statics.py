@@ -1,0 +1,518 @@
+"""Inverse and forward statics of the spine (the paper's §4.1 force density method, DESIGN.md §3).
+
+Inverse statics: given vertebra poses, find cable force densities q that hold them,
+    minimise ||q_cables||^2  subject to  A q = p,  q_cables >= q_min        (paper Eqs. 7-9)
+with A the equilibrium matrix of the nodes (cables as paths, the six edges of each vertebra as bars)
+and p the gravity loads, M/4 on each node. The equality is handled as the paper does: q = A+ p + V w
+with V a basis of A's null space, and the remaining QP in w is solved with DAQP. Then
+tension = q * length and rest length = length - tension / K (Eq. 10).
+
+Load models:
+- ``exact``: the base vertebra is anchored: its node equations are dropped. A q = p holds exactly.
+- ``paper``: the 2015 script: the base is free and each of its nodes carries an upward load of
+  (n-1) M g / 4; A q = p is solved in the least-squares sense and its residual reported.
+
+Forward statics: given rest lengths, the poses of the moving vertebrae at which the cable forces and
+gravity balance on every vertebra (Newton's method on the force and moment residual).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import daqp
+import numpy as np
+from scipy.linalg.lapack import dgeqrf as _dgeqrf
+from scipy.linalg.lapack import dorgqr as _dorgqr
+from scipy.linalg.lapack import dtrtrs as _dtrtrs
+
+from .config import SpineConfig
+from .errors import ForwardStaticsError, InfeasibleStatics
+from .geometry import EDGES, CableGeometry, node_positions, pose_family, vertebra_nodes
+from .rotations import cross, exp_map
+
+LOAD_MODELS = ("exact", "paper")
+#: The smallest rest length the inverse statics allows, as a fraction of the cable's length.
+MIN_REST_FRACTION = 0.05
+
+
+@dataclass
+class StaticsSolution:
+    """An inverse statics result. Arrays are ordered like `cable_names`.
+
+    Attributes:
+        R, p: vertebra rotations (n, 3, 3) and centroid positions (n, 3) [m].
+        lengths: cable path lengths [m].
+        force_densities: cable force densities q [N/m].
+        tensions: cable tensions q * length [N].
+        rest_lengths: length - tension / K [m].
+        bar_force_densities: force densities of the vertebra edges [N/m] (negative: compression);
+            None from the rigid form (see `InverseStatics.node_equilibrium`).
+        residual: |A q - p|, the equilibrium residual: of the node equations [N] (paper model), or of
+            the vertebrae's force and moment equations [N, N m] (exact model, rigid form).
+    """
+
+    mode: str
+    cable_model: str
+    cable_names: tuple[str, ...]
+    R: np.ndarray
+    p: np.ndarray
+    lengths: np.ndarray
+    force_densities: np.ndarray
+    tensions: np.ndarray
+    rest_lengths: np.ndarray
+    bar_force_densities: np.ndarray | None
+    residual: float
+    pose: tuple[float, float, float] | None = None
+    extra: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        """A JSON-ready summary."""
+        return {
+            "mode": self.mode,
+            "cable_model": self.cable_model,
+            "pose": None if self.pose is None else dict(zip(("theta_x", "theta_y", "psi"), self.pose)),
+            "residual_N": self.residual,
+            "cables": {
+                name: {
+                    "length_m": float(L),
+                    "force_density_N_per_m": float(q),
+                    "tension_N": float(t),
+                    "rest_length_m": float(r),
+                }
+                for name, L, q, t, r in zip(
+                    self.cable_names, self.lengths, self.force_densities, self.tensions, self.rest_lengths
+                )
+            },
+        }
+
+
+class EquilibriumMatrix:
+    """Builds the equilibrium matrix A and load vector p of the paper's Eqs. 1-7 for one spine.
+
+    Members are the cables (paths) followed by six bars per included vertebra. Rows are the x, y and
+    z equations of the included nodes, stacked (Eq. 5). A column's entries at a node are minus the
+    force that member applies to the node per unit force density.
+    """
+
+    def __init__(self, cfg: SpineConfig, cable_model: str, mode: str):
+        if mode not in LOAD_MODELS:
+            raise ValueError(f"mode must be one of {LOAD_MODELS}, got {mode!r}")
+        self.cfg = cfg
+        self.mode = mode
+        self.geometry = CableGeometry(cfg.n_vertebrae, cable_model)
+        n = cfg.n_vertebrae
+        first = 1 if mode == "exact" else 0  # the exact model drops the anchored base's nodes and bars
+        self.first_vertebra = first
+        self.n_eq_nodes = 4 * (n - first)
+        g = self.geometry
+        bar_member, bar_a, bar_b = [], [], []
+        for v in range(first, n):
+            for e, (i, j) in enumerate(EDGES):
+                bar_member.append(g.n_cables + 6 * (v - first) + e)
+                bar_a.append(4 * v + i)
+                bar_b.append(4 * v + j)
+        self.n_bars = len(bar_member)
+        self.n_members = g.n_cables + self.n_bars
+        self.member = np.concatenate([g.seg_cable, bar_member]).astype(int)
+        self.a = np.concatenate([g.seg_a, bar_a]).astype(int)
+        self.b = np.concatenate([g.seg_b, bar_b]).astype(int)
+        # Row of each global node in the equation block (-1: dropped).
+        row = np.full(4 * n, -1)
+        row[4 * first :] = np.arange(self.n_eq_nodes)
+        self.row_a, self.row_b = row[self.a], row[self.b]
+        # Flat indices into A (3 * n_eq rows, n_members columns) for each segment end and component.
+        m, ne = self.n_members, self.n_eq_nodes
+        comp = np.arange(3)[:, None]
+        self._ka = self.row_a >= 0
+        self._kb = self.row_b >= 0
+        self._flat_a = ((comp * ne + self.row_a[self._ka]) * m + self.member[self._ka]).ravel()
+        self._flat_b = ((comp * ne + self.row_b[self._kb]) * m + self.member[self._kb]).ravel()
+        self._p = self._loads()
+
+    def _loads(self) -> np.ndarray:
+        cfg = self.cfg
+        w = cfg.mass * cfg.gravity / 4.0  # [N] per node
+        pz = np.full(self.n_eq_nodes, -w)
+        if self.mode == "paper":
+            pz[:4] = (cfg.n_vertebrae - 1) * w  # the base's nodes carry the spine's weight upward
+        return np.concatenate([np.zeros(2 * self.n_eq_nodes), pz])
+
+    @property
+    def loads(self) -> np.ndarray:
+        """The load vector p [N] (Eq. 6): gravity M/4 per node along -z."""
+        return self._p.copy()
+
+    def build(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """A (3 n_eq, n_members) and the member path lengths [m] at flat node positions X (4n, 3)."""
+        d = X[self.b] - X[self.a]
+        seg_len = np.sqrt(np.einsum("ij,ij->i", d, d))
+        total = np.bincount(self.member, weights=seg_len, minlength=self.n_members)
+        scaled = d * (total[self.member] / seg_len)[:, None]  # L_total * unit vector, per segment
+        size = 3 * self.n_eq_nodes * self.n_members
+        # Node a is pulled toward b by +scaled: its entry is -scaled; node b's is +scaled.
+        flat = np.bincount(self._flat_a, weights=-scaled[self._ka].T.ravel(), minlength=size)
+        flat += np.bincount(self._flat_b, weights=scaled[self._kb].T.ravel(), minlength=size)
+        return flat.reshape(3 * self.n_eq_nodes, self.n_members), total
+
+
+class RigidEquilibrium:
+    """The node equations of the exact model with each vertebra's six bars eliminated.
+
+    A tetrahedron of six bars is rigid and statically determinate, so its 12 node equations hold for
+    some bar forces exactly when the net force and the net moment (about the centroid) of the loads
+    on its nodes vanish: 6 equations per moving vertebra in the cable force densities alone. The bar
+    force densities are recovered afterwards from a constant 12x6 system in the vertebra's frame.
+    """
+
+    def __init__(self, cfg: SpineConfig, geometry: CableGeometry):
+        self.cfg = cfg
+        self.geometry = geometry
+        n = cfg.n_vertebrae
+        g = geometry
+        self.n_rows = 6 * (n - 1)
+        vert_a, vert_b = g.seg_a // 4, g.seg_b // 4
+        keep_a, keep_b = vert_a > 0, vert_b > 0  # ends on the anchored base exert nothing here
+        s = g.n_cables
+        # Flat indices into A of the (force, moment) rows of each kept segment end: (n_ends, 6).
+        ends_vert = np.concatenate([vert_a[keep_a], vert_b[keep_b]])
+        ends_cable = np.concatenate([g.seg_cable[keep_a], g.seg_cable[keep_b]])
+        self._flat = ((6 * (ends_vert - 1))[:, None] + np.arange(6)) * s + ends_cable[:, None]
+        self._flat = self._flat.ravel()
+        self._keep_a, self._keep_b = keep_a, keep_b
+        self._vert_a, self._vert_b = vert_a, vert_b
+        loads = np.zeros((n - 1, 6))
+        loads[:, 2] = -cfg.mass * cfg.gravity  # gravity at the centroid: a force, no moment
+        self.loads = loads.ravel()
+        # Bars in the vertebra frame: node forces per unit bar force density, (12, 6), and its pinv.
+        local = vertebra_nodes(cfg.edge_length)
+        Bl = np.zeros((4, 3, 6))
+        for e, (i, j) in enumerate(EDGES):
+            Bl[i, :, e] += local[j] - local[i]
+            Bl[j, :, e] += local[i] - local[j]
+        self._bars_local = Bl.reshape(12, 6)
+        self._bars_pinv = np.linalg.pinv(self._bars_local)
+
+    def build(self, X: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A (6 (n-1), n_cables), the loads (6 (n-1),) [N, N m] and cable lengths [m] at nodes X (4n, 3)."""
+        g = self.geometry
+        s = g.n_cables
+        d = X[g.seg_b] - X[g.seg_a]
+        seg_len = np.sqrt(np.einsum("ij,ij->i", d, d))
+        total = np.bincount(g.seg_cable, weights=seg_len, minlength=s)
+        f = d * (total[g.seg_cable] / seg_len)[:, None]  # force on end a per unit q; end b gets -f
+        fa, fb = f[self._keep_a], -f[self._keep_b]
+        ma = cross(X[g.seg_a[self._keep_a]] - p[self._vert_a[self._keep_a]], fa)
+        mb = cross(X[g.seg_b[self._keep_b]] - p[self._vert_b[self._keep_b]], fb)
+        # Entries are minus the force (and moment) per unit q, as in Eq. 7.
+        w = -np.concatenate([np.hstack([fa, ma]), np.hstack([fb, mb])])
+        flat = np.bincount(self._flat, weights=w.ravel(), minlength=self.n_rows * s)
+        return flat.reshape(self.n_rows, s), self.loads, total, seg_len
+
+    def bars_and_residual(self, X: np.ndarray, R: np.ndarray, tensions: np.ndarray) -> tuple[np.ndarray, float]:
+        """Bar force densities (6 (n-1),) [N/m] and the node-equation residual |A q - p| [N]."""
+        cfg, g = self.cfg, self.geometry
+        n = cfg.n_vertebrae
+        f_nodes = g.node_forces(X, tensions).reshape(n, 4, 3)
+        f_nodes[..., 2] -= cfg.mass * cfg.gravity / 4.0
+        f_local = np.einsum("nki,nij->nkj", f_nodes[1:], R[1:]).reshape(n - 1, 12)  # R^T f per node
+        bars = -f_local @ self._bars_pinv.T
+        resid = f_local + bars @ self._bars_local.T
+        return bars.ravel(), float(np.linalg.norm(resid))
+
+
+class InverseStatics:
+    """The force density method for one spine, cable model and load model.
+
+    Example:
+        >>> ik = InverseStatics(load_spine_config("paper"), mode="exact")
+        >>> sol = ik.solve(0.1, 0.0, 0.0)
+        >>> sol.rest_lengths  # [m]
+    """
+
+    def __init__(
+        self, cfg: SpineConfig, cable_model: str | None = None, mode: str = "exact", method: str | None = None
+    ):
+        self.cfg = cfg
+        self.cable_model = cable_model or cfg.cable_model
+        self.mode = mode
+        self.matrix = EquilibriumMatrix(cfg, self.cable_model, mode)
+        #: "rigid" (bars eliminated; the fast default of the exact model) or "nodes" (the paper's A).
+        self.method = method or ("rigid" if mode == "exact" else "nodes")
+        if self.method not in ("rigid", "nodes") or (self.method == "rigid" and mode != "exact"):
+            raise ValueError(f"method must be 'nodes', or 'rigid' with mode='exact'; got {self.method!r}")
+        self.rigid = RigidEquilibrium(cfg, self.matrix.geometry) if self.method == "rigid" else None
+        s = self.matrix.geometry.n_cables
+        # Rest lengths stay positive: q <= K (1 - MIN_REST_FRACTION), i.e. L0 >= MIN_REST_FRACTION * L.
+        self._q_hi = np.full(s, cfg.stiffness * (1.0 - MIN_REST_FRACTION))
+        self._sense = np.zeros(s, dtype=np.intc)
+        self.geometry = self.matrix.geometry
+        self.local_nodes = vertebra_nodes(cfg.edge_length)
+        first_segments = [cable.path[:2] for cable in self.geometry.cables]
+        contains = [{pair for pair in zip(cable.path[:-1], cable.path[1:])} for cable in self.geometry.cables]
+        self._share = np.array([sum(seg in c for c in contains) for seg in first_segments], dtype=float)
+
+    @property
+    def cable_names(self) -> tuple[str, ...]:
+        """Cable names in solution order."""
+        return self.geometry.names
+
+    def pose(self, theta_x: float, theta_y: float, psi: float) -> tuple[np.ndarray, np.ndarray]:
+        """Vertebra poses (R, p) of the paper's pose family [rad per gap]."""
+        c = self.cfg
+        return pose_family(c.n_vertebrae, c.spacing, c.edge_length, theta_x, theta_y, psi)
+
+    def solve(self, theta_x: float = 0.0, theta_y: float = 0.0, psi: float = 0.0) -> StaticsSolution:
+        """Inverse statics at a pose of the paper's pose family [rad per gap].
+
+        Raises:
+            InfeasibleStatics: no tension set with q >= q_min (or positive rest lengths) holds the pose.
+        """
+        R, p = self.pose(theta_x, theta_y, psi)
+        sol = self.solve_pose(R, p)
+        sol.pose = (float(theta_x), float(theta_y), float(psi))
+        return sol
+
+    def solve_pose(self, R: np.ndarray, p: np.ndarray) -> StaticsSolution:
+        """Inverse statics at arbitrary vertebra poses R (n, 3, 3), p (n, 3) [m].
+
+        The ``exact`` model uses the rigid-body form of the node equations (`RigidEquilibrium`), the
+        ``paper`` model the node equations with bars (`EquilibriumMatrix`, Eqs. 1-7) in the
+        least-squares sense; both then solve the QP of Eq. 9 over the null space.
+        """
+        X = node_positions(R, p, self.local_nodes).reshape(-1, 3)
+        s = self.geometry.n_cables
+        if self.method == "rigid":
+            A, loads, lengths, _ = self.rigid.build(X, R, p)
+            m = A.shape[0]
+            # Min-norm solution of A q = p through A^T = Q R; the null space is Q's last columns.
+            qr, tau, _, _ = _dgeqrf(A.T)
+            Qf, _, _ = _dorgqr(qr if s == m else np.hstack([qr, np.zeros((s, s - m))]), tau)
+            y, _ = _dtrtrs(qr[:m], loads, lower=0, trans=1)
+            q0 = Qf[:, :m] @ y
+            V = Qf[:, m:]
+            residual = float(np.linalg.norm(A @ q0 - loads))
+        else:
+            A, total = self.matrix.build(X)
+            loads = self.matrix._p
+            lengths = total[:s]
+            U, S, Vt = np.linalg.svd(A, full_matrices=True)
+            rank = int(np.sum(S > S[0] * 1e-12))
+            q0 = Vt[:rank].T @ ((U[:, :rank].T @ loads) / S[:rank])  # A+ p (least squares)
+            V = Vt[rank:].T
+            residual = float(np.linalg.norm(A @ q0 - loads))
+        if self.mode == "exact" and residual > 1e-6 * max(1.0, float(np.linalg.norm(loads))):
+            raise InfeasibleStatics(
+                f"no force densities balance the loads at this pose (|A q - p| = {residual:.3g} N)",
+                constraint="equilibrium",
+                value=residual,
+            )
+        q0s, Vs = q0[:s], V[:s]
+        H = Vs.T @ Vs
+        f = Vs.T @ q0s
+        q_lo = self.min_force_densities(X, lengths)
+        q_hi = self._q_hi
+        w, _, exitflag, _ = daqp.solve(H, f, Vs, q_hi - q0s, q_lo - q0s, self._sense)
+        if exitflag != 1:
+            self._raise_infeasible(q0s, Vs, q_lo, q_hi)
+        q = q0 + V @ w
+        qs = q[:s]
+        # The rigid form leaves the bars out; `node_equilibrium` recovers them on demand.
+        bars = None if self.method == "rigid" else q[s:]
+        residual = float(np.linalg.norm(A @ q - loads))
+        tensions = qs * lengths
+        return StaticsSolution(
+            mode=self.mode,
+            cable_model=self.cable_model,
+            cable_names=self.cable_names,
+            R=R,
+            p=p,
+            lengths=lengths,
+            force_densities=qs,
+            tensions=tensions,
+            rest_lengths=lengths - tensions / self.cfg.stiffness,
+            bar_force_densities=bars,
+            residual=residual,
+        )
+
+    def node_equilibrium(self, sol: StaticsSolution) -> tuple[np.ndarray, float]:
+        """Bar force densities [N/m] and the residual |A q - p| [N] of the paper's node equations.
+
+        For the rigid form this recovers the bars that make every node of every moving vertebra
+        balance; for the node form it evaluates A q - p with the solution's bars.
+        """
+        X = node_positions(sol.R, sol.p, self.local_nodes).reshape(-1, 3)
+        if self.method == "rigid":
+            return self.rigid.bars_and_residual(X, sol.R, sol.tensions)
+        A, _ = self.matrix.build(X)
+        q = np.concatenate([sol.force_densities, sol.bar_force_densities])
+        return sol.bar_force_densities, float(np.linalg.norm(A @ q - self.matrix._p))
+
+    def min_force_densities(self, X: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        """Lower bound of every cable's force density [N/m] at flat node positions X.
+
+        A segmented cable: q_min (the paper's Eq. 9). A routed cable carries one tension along several
+        segments, and the n-1 routed cables of a column share its bottom gap, where the segmented
+        model has one cable: each routed cable gets tension >= q_min * longest segment / (cables
+        sharing its first segment), so a column's pretension in a gap matches the segmented model's.
+        """
+        _, seg_len = self.geometry.segments(X)
+        longest = np.zeros(self.geometry.n_cables)
+        np.maximum.at(longest, self.geometry.seg_cable, seg_len)
+        return self.cfg.q_min * longest / (self._share * lengths)
+
+    def _raise_infeasible(self, q0s: np.ndarray, Vs: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray) -> None:
+        """Name the constraint and cable that make the QP infeasible, and raise.
+
+        Two LPs: the largest common fraction t <= 1 of the lower bounds that any tension set reaches;
+        if t = 1 the lower bounds are fine alone and the rest lengths (the upper bounds) are the problem.
+        """
+        from scipy.optimize import linprog
+
+        s, k = Vs.shape
+        scale = np.maximum(q_lo, 1e-12)
+        c = np.zeros(k + 1)
+        c[-1] = -1.0
+        # (q0s + Vs w) / q_lo >= t
+        A_ub = np.hstack([-Vs / scale[:, None], np.ones((s, 1))])
+        res = linprog(c, A_ub=A_ub, b_ub=q0s / scale, bounds=[(None, None)] * k + [(None, 1.0)], method="highs")
+        if res.status == 0 and res.x[-1] < 1.0 - 1e-9:
+            qs = q0s + Vs @ res.x[:k]
+            i = int(np.argmin(qs / scale))
+            raise InfeasibleStatics(
+                f"no tension set holds this pose with every force density at its minimum: "
+                f"cable {self.cable_names[i]} reaches at most {qs[i]:.4g} N/m "
+                f"(needs {q_lo[i]:.4g} N/m, from q_min = {self.cfg.q_min} N/m)",
+                constraint="min_force_density",
+                cable=self.cable_names[i],
+                value=float(qs[i]),
+            )
+        # Lower bounds alone are reachable: find the cable whose rest length must go furthest below.
+        c = np.zeros(k + 1)
+        c[-1] = 1.0  # minimise the largest overshoot u of q / q_hi above 1
+        hi = np.maximum(q_hi, 1e-12)
+        A_ub = np.vstack([np.hstack([-Vs, np.zeros((s, 1))]), np.hstack([Vs / hi[:, None], -np.ones((s, 1))])])
+        b_ub = np.concatenate([q0s - q_lo, 1.0 - q0s / hi])
+        res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * k + [(0.0, None)], method="highs")
+        qs = q0s + Vs @ res.x[:k] if res.status == 0 else q0s
+        i = int(np.argmax(qs / hi))
+        L_over_L0 = qs[i] / self.cfg.stiffness
+        raise InfeasibleStatics(
+            f"no tension set holds this pose with positive rest lengths: cable {self.cable_names[i]} needs a "
+            f"force density of at least {qs[i]:.4g} N/m, which with K = {self.cfg.stiffness} N/m leaves a "
+            f"rest length of {(1 - L_over_L0) * 100:.3g} % of its length (at least {MIN_REST_FRACTION * 100:g} %)",
+            constraint="rest_length",
+            cable=self.cable_names[i],
+            value=float(qs[i]),
+        )
+
+
+class ForwardStatics:
+    """Equilibrium poses for given rest lengths (Newton's method on the force/moment residual).
+
+    Residual of moving vertebra v (world frame): the net force [N] (cables + gravity) and the net
+    moment about its centroid [N m]. Poses are updated by left perturbations: p += dp,
+    R = exp([dr]) R. The Jacobian is taken by finite differences in one batched evaluation.
+    """
+
+    def __init__(self, cfg: SpineConfig, cable_model: str | None = None):
+        self.cfg = cfg
+        self.cable_model = cable_model or cfg.cable_model
+        self.geometry = CableGeometry(cfg.n_vertebrae, self.cable_model)
+        self.local_nodes = vertebra_nodes(cfg.edge_length)
+        n = cfg.n_vertebrae
+        g = self.geometry
+        # Incidence of segments on nodes: node force = S @ segment force (a pulled +, b pulled -).
+        S = np.zeros((4 * n, len(g.seg_cable)))
+        S[g.seg_a, np.arange(len(g.seg_a))] += 1.0
+        S[g.seg_b, np.arange(len(g.seg_b))] -= 1.0
+        self._S = S
+        self._n_move = n - 1
+        self.n_dof = 6 * (n - 1)
+
+    def neutral(self) -> tuple[np.ndarray, np.ndarray]:
+        """The upright pose (R, p)."""
+        c = self.cfg
+        return pose_family(c.n_vertebrae, c.spacing, c.edge_length)
+
+    def residual_batch(self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray) -> np.ndarray:
+        """Force/moment residuals (B, 6 (n-1)) for batched poses R (B, n, 3, 3), p (B, n, 3)."""
+        cfg, g = self.cfg, self.geometry
+        Bn = R.shape[0]
+        n = cfg.n_vertebrae
+        X = np.einsum("bnij,kj->bnki", R, self.local_nodes) + p[:, :, None, :]  # (B, n, 4, 3)
+        Xf = X.reshape(Bn, 4 * n, 3)
+        d = Xf[:, g.seg_b] - Xf[:, g.seg_a]
+        seg_len = np.sqrt(np.einsum("bij,bij->bi", d, d))
+        lengths = np.zeros((Bn, g.n_cables))
+        np.add.at(lengths, (slice(None), g.seg_cable), seg_len)
+        tension = cfg.stiffness * np.maximum(lengths - rest_lengths, 0.0)
+        f = d * (tension[:, g.seg_cable] / seg_len)[..., None]
+        F_nodes = np.einsum("ks,bsi->bki", self._S, f).reshape(Bn, n, 4, 3)
+        force = F_nodes.sum(axis=2)
+        force[..., 2] -= cfg.mass * cfg.gravity
+        arm = X - p[:, :, None, :]
+        moment = cross(arm, F_nodes).sum(axis=2)
+        return np.concatenate([force[:, 1:], moment[:, 1:]], axis=2).reshape(Bn, -1)
+
+    def residual(self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray) -> np.ndarray:
+        """Force and moment residual per moving vertebra, shape (n-1, 6) [N, N m]."""
+        return self.residual_batch(R[None], p[None], rest_lengths).reshape(self._n_move, 6)
+
+    def _perturb(self, R: np.ndarray, p: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Apply perturbations dx (B, 6 (n-1)) to the moving vertebrae; returns batched poses."""
+        dx = dx.reshape(dx.shape[0], self._n_move, 6)
+        Bn = dx.shape[0]
+        Rb = np.broadcast_to(R, (Bn,) + R.shape).copy()
+        pb = np.broadcast_to(p, (Bn,) + p.shape).copy()
+        pb[:, 1:] += dx[..., :3]
+        Rb[:, 1:] = exp_map(dx[..., 3:]) @ Rb[:, 1:]
+        return Rb, pb
+
+    def solve(
+        self,
+        rest_lengths: np.ndarray,
+        init: tuple[np.ndarray, np.ndarray] | None = None,
+        tol: float = 1e-9,
+        max_iter: int = 60,
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """The equilibrium pose for `rest_lengths` [m], starting from `init` (default upright).
+
+        Returns:
+            (R, p, residual): poses and the largest force/moment residual [N, N m].
+
+        Raises:
+            ForwardStaticsError: Newton's method did not reach `tol`.
+        """
+        rest_lengths = np.asarray(rest_lengths, dtype=float)
+        R, p = init if init is not None else self.neutral()
+        R, p = R.copy(), p.copy()
+        n = self.n_dof
+        h = 1e-7
+        eye = np.eye(n) * h
+        r = self.residual(R, p, rest_lengths).ravel()
+        err = float(np.max(np.abs(r)))
+        for _ in range(max_iter):
+            if err < tol:
+                return R, p, err
+            Rb, pb = self._perturb(R, p, np.vstack([eye, -eye]))
+            rb = self.residual_batch(Rb, pb, rest_lengths)
+            J = ((rb[:n] - rb[n:]) / (2 * h)).T
+            try:
+                step = np.linalg.solve(J, -r)
+            except np.linalg.LinAlgError:
+                step = np.linalg.lstsq(J, -r, rcond=None)[0]
+            alpha = 1.0
+            for _ in range(30):
+                Rn, pn = self._perturb(R, p, alpha * step[None])
+                rn = self.residual(Rn[0], pn[0], rest_lengths).ravel()
+                en = float(np.max(np.abs(rn)))
+                if np.isfinite(en) and en < err:
+                    break
+                alpha *= 0.5
+            else:
+                break
+            R, p, r, err = Rn[0], pn[0], rn, en
+        if err < tol:
+            return R, p, err
+        raise ForwardStaticsError(f"forward statics did not converge: largest residual {err:.3g} N")
