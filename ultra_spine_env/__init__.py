@@ -1,0 +1,33 @@
+"""ultra_spine_env: MuJoCo model, statics and Gymnasium environments of the ULTRA Spine.
+
+Importing the package registers `UltraSpine/Bend-v0` and `UltraSpine/BendTwist-v0`.
+"""
+
+from gymnasium.envs.registration import register, registry
+
+from .config import SpineConfig, load_spine_config
+from .errors import ConfigError, ForwardStaticsError, InfeasibleStatics, UltraSpineError
+
+__all__ = [
+    "ConfigError",
+    "ForwardStaticsError",
+    "InfeasibleStatics",
+    "SpineConfig",
+    "UltraSpineError",
+    "load_spine_config",
+    "ENV_IDS",
+]
+
+#: Registered ids and their env configs (configs/env/<name>.yaml).
+ENV_IDS = {"UltraSpine/Bend-v0": "bend", "UltraSpine/BendTwist-v0": "bend_twist"}
+#: 5 s of simulated time at the 20 ms control period.
+MAX_EPISODE_STEPS = 250
+
+for _id, _config in ENV_IDS.items():
+    if _id not in registry:
+        register(
+            id=_id,
+            entry_point="ultra_spine_env.env:UltraSpineEnv",
+            kwargs={"config": _config},
+            max_episode_steps=MAX_EPISODE_STEPS,
+        )

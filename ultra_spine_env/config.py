@@ -57,8 +57,22 @@ def _check_value(value: Any, tp: Any, meta: Mapping[str, Any], key: str, source:
     if origin in (typing.Union, types.UnionType):
         if value is None and type(None) in args:
             return None
-        non_none = [a for a in args if a is not type(None)]
-        return _check_value(value, non_none[0], meta, key, source)
+        errors = []
+        for candidate in (a for a in args if a is not type(None)):
+            try:
+                return _check_value(value, candidate, meta, key, source)
+            except ConfigError as err:
+                errors.append(err)
+        raise (
+            errors[0]
+            if len(errors) == 1
+            else ConfigError(
+                f"value {value!r} fits none of the expected forms: "
+                + "; ".join(str(e).split(": ")[-1] for e in errors),
+                source=source,
+                key=key,
+            )
+        )
     if origin is tuple:
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"expected a list, got {value!r}", source=source, key=key)
@@ -67,7 +81,7 @@ def _check_value(value: Any, tp: Any, meta: Mapping[str, Any], key: str, source:
             return tuple(_check_value(v, item_tp, meta, f"{key}[{i}]", source) for i, v in enumerate(value))
         if len(args) != len(value):
             raise ConfigError(f"expected a list of {len(args)} values, got {value!r}", source=source, key=key)
-        return tuple(_check_value(v, a, meta, f"{key}[{i}]", source) for i, (v, a) in enumerate(zip(args, value)))
+        return tuple(_check_value(v, a, meta, f"{key}[{i}]", source) for i, (a, v) in enumerate(zip(args, value)))
     if dataclasses.is_dataclass(tp):
         return from_mapping(tp, value, source=source, prefix=f"{key}.")
     if tp is bool:

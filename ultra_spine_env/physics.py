@@ -12,6 +12,12 @@ from .config import SpineConfig
 from .model import SpineModel, build_model, site_name
 from .rotations import quat_to_mat
 
+_INSTABILITY_WARNINGS = (
+    mujoco.mjtWarning.mjWARN_BADQPOS,
+    mujoco.mjtWarning.mjWARN_BADQVEL,
+    mujoco.mjtWarning.mjWARN_BADQACC,
+)
+
 
 class SpinePhysics:
     """The spine's MuJoCo model and data with named, documented accessors."""
@@ -161,5 +167,7 @@ class SpinePhysics:
         return bool(np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
 
     def has_warning(self) -> bool:
-        """True when MuJoCo raised an instability warning (bad qacc) since the last reset."""
-        return bool(self.data.warning[mujoco.mjtWarning.mjWARN_BADQACC].number > 0)
+        """True when MuJoCo met a non-finite or huge position, velocity or acceleration since the last
+        reset (it then resets the data itself, so the state may look fine afterwards)."""
+        w = self.data.warning
+        return bool(sum(w[k].number for k in _INSTABILITY_WARNINGS) > 0)

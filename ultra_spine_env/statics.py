@@ -429,15 +429,24 @@ class ForwardStatics:
         self._S = S
         self._n_move = n - 1
         self.n_dof = 6 * (n - 1)
+        self._neutral_rest: np.ndarray | None = None
 
     def neutral(self) -> tuple[np.ndarray, np.ndarray]:
         """The upright pose (R, p)."""
         c = self.cfg
         return pose_family(c.n_vertebrae, c.spacing, c.edge_length)
 
-    def residual_batch(self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray) -> np.ndarray:
-        """Force/moment residuals (B, 6 (n-1)) for batched poses R (B, n, 3, 3), p (B, n, 3)."""
+    def residual_batch(
+        self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray, stiffness=None, mass=None
+    ) -> np.ndarray:
+        """Force/moment residuals (B, 6 (n-1)) for batched poses R (B, n, 3, 3), p (B, n, 3).
+
+        `stiffness` [N/m] (scalar or per cable) and `mass` [kg] (scalar or per moving vertebra)
+        default to the config's.
+        """
         cfg, g = self.cfg, self.geometry
+        stiffness = cfg.stiffness if stiffness is None else stiffness
+        mass = cfg.mass if mass is None else np.asarray(mass)
         Bn = R.shape[0]
         n = cfg.n_vertebrae
         X = np.einsum("bnij,kj->bnki", R, self.local_nodes) + p[:, :, None, :]  # (B, n, 4, 3)
@@ -446,18 +455,18 @@ class ForwardStatics:
         seg_len = np.sqrt(np.einsum("bij,bij->bi", d, d))
         lengths = np.zeros((Bn, g.n_cables))
         np.add.at(lengths, (slice(None), g.seg_cable), seg_len)
-        tension = cfg.stiffness * np.maximum(lengths - rest_lengths, 0.0)
+        tension = stiffness * np.maximum(lengths - rest_lengths, 0.0)
         f = d * (tension[:, g.seg_cable] / seg_len)[..., None]
         F_nodes = np.einsum("ks,bsi->bki", self._S, f).reshape(Bn, n, 4, 3)
-        force = F_nodes.sum(axis=2)
-        force[..., 2] -= cfg.mass * cfg.gravity
+        force = F_nodes.sum(axis=2)[:, 1:]
+        force[..., 2] -= mass * cfg.gravity
         arm = X - p[:, :, None, :]
         moment = cross(arm, F_nodes).sum(axis=2)
-        return np.concatenate([force[:, 1:], moment[:, 1:]], axis=2).reshape(Bn, -1)
+        return np.concatenate([force, moment[:, 1:]], axis=2).reshape(Bn, -1)
 
-    def residual(self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray) -> np.ndarray:
+    def residual(self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray, stiffness=None, mass=None) -> np.ndarray:
         """Force and moment residual per moving vertebra, shape (n-1, 6) [N, N m]."""
-        return self.residual_batch(R[None], p[None], rest_lengths).reshape(self._n_move, 6)
+        return self.residual_batch(R[None], p[None], rest_lengths, stiffness, mass).reshape(self._n_move, 6)
 
     def _perturb(self, R: np.ndarray, p: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Apply perturbations dx (B, 6 (n-1)) to the moving vertebrae; returns batched poses."""
@@ -475,44 +484,89 @@ class ForwardStatics:
         init: tuple[np.ndarray, np.ndarray] | None = None,
         tol: float = 1e-9,
         max_iter: int = 60,
+        stiffness: float | np.ndarray | None = None,
+        mass: float | np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """The equilibrium pose for `rest_lengths` [m], starting from `init` (default upright).
+
+        Newton's method from `init` first; where it fails (far starts, cables going slack), a
+        continuation in the rest lengths from the upright equilibrium of the neutral (exact IK)
+        rest lengths, with the step halved where a stage fails.
+        `stiffness` [N/m] (scalar or per cable) and `mass` [kg] (scalar or per moving vertebra)
+        default to the config's.
 
         Returns:
             (R, p, residual): poses and the largest force/moment residual [N, N m].
 
         Raises:
-            ForwardStaticsError: Newton's method did not reach `tol`.
+            ForwardStaticsError: no equilibrium was reached to `tol`.
         """
         rest_lengths = np.asarray(rest_lengths, dtype=float)
+        try:
+            return self._newton(rest_lengths, init, tol, max_iter, stiffness, mass)
+        except ForwardStaticsError as err:
+            first_error = err
+        if self._neutral_rest is None:
+            self._neutral_rest = InverseStatics(self.cfg, self.cable_model, "exact").solve().rest_lengths
+        start = self._neutral_rest
+        pose = self.neutral()
+        if stiffness is not None or mass is not None:  # the neutral rest lengths balance the nominal spine only
+            pose = self._newton(start, pose, tol, max_iter, stiffness, mass)[:2]
+        t, dt = 0.0, 0.25
+        while t < 1.0:
+            t_next = min(1.0, t + dt)
+            try:
+                R, p, err = self._newton(start + t_next * (rest_lengths - start), pose, tol, max_iter, stiffness, mass)
+            except ForwardStaticsError:
+                dt /= 2.0
+                if dt < 1.0 / 256:
+                    raise first_error from None
+                continue
+            pose, t, dt = (R, p), t_next, min(2 * dt, 0.5)
+        return pose[0], pose[1], err
+
+    def _newton(self, rest_lengths, init, tol, max_iter, stiffness, mass):
         R, p = init if init is not None else self.neutral()
         R, p = R.copy(), p.copy()
         n = self.n_dof
         h = 1e-7
         eye = np.eye(n) * h
-        r = self.residual(R, p, rest_lengths).ravel()
+        r = self.residual(R, p, rest_lengths, stiffness, mass).ravel()
         err = float(np.max(np.abs(r)))
         for _ in range(max_iter):
             if err < tol:
                 return R, p, err
             Rb, pb = self._perturb(R, p, np.vstack([eye, -eye]))
-            rb = self.residual_batch(Rb, pb, rest_lengths)
+            rb = self.residual_batch(Rb, pb, rest_lengths, stiffness, mass)
             J = ((rb[:n] - rb[n:]) / (2 * h)).T
-            try:
-                step = np.linalg.solve(J, -r)
-            except np.linalg.LinAlgError:
-                step = np.linalg.lstsq(J, -r, rcond=None)[0]
-            alpha = 1.0
-            for _ in range(30):
-                Rn, pn = self._perturb(R, p, alpha * step[None])
-                rn = self.residual(Rn[0], pn[0], rest_lengths).ravel()
-                en = float(np.max(np.abs(rn)))
-                if np.isfinite(en) and en < err:
+            merit = float(r @ r)
+            accepted = None
+            # Newton with backtracking first; Levenberg-Marquardt steps where that fails (slack cables
+            # make the residual non-smooth, and far from equilibrium J may be near singular).
+            for lam in (0.0, 1e-6, 1e-4, 1e-2, 1.0, 1e2):
+                JTJ = J.T @ J
+                try:
+                    if lam == 0.0:
+                        step = np.linalg.solve(J, -r)
+                    else:
+                        step = np.linalg.solve(JTJ + lam * np.trace(JTJ) / n * np.eye(n), -J.T @ r)
+                except np.linalg.LinAlgError:
+                    continue
+                alpha = 1.0
+                for _ in range(12 if lam == 0.0 else 4):
+                    Rn, pn = self._perturb(R, p, alpha * step[None])
+                    rn = self.residual(Rn[0], pn[0], rest_lengths, stiffness, mass).ravel()
+                    mn = float(rn @ rn)
+                    if np.isfinite(mn) and mn < merit:
+                        accepted = (Rn[0], pn[0], rn)
+                        break
+                    alpha *= 0.5
+                if accepted is not None:
                     break
-                alpha *= 0.5
-            else:
+            if accepted is None:
                 break
-            R, p, r, err = Rn[0], pn[0], rn, en
+            R, p, r = accepted
+            err = float(np.max(np.abs(r)))
         if err < tol:
             return R, p, err
         raise ForwardStaticsError(f"forward statics did not converge: largest residual {err:.3g} N")

@@ -1,0 +1,218 @@
+"""One suite over every registered id (dm_control's suite_test, Gymnasium's test_mujoco_v5)."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import yaml
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import ultra_spine_env
+from ultra_spine_env.config import CONFIG_DIR
+
+IDS = list(ultra_spine_env.ENV_IDS)
+
+
+@pytest.fixture(params=IDS)
+def env(request):
+    e = gym.make(request.param)
+    yield e
+    e.close()
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gymnasium_and_sb3_checkers(env_id):
+    gym_check_env(gym.make(env_id).unwrapped, skip_render_check=True)
+    sb3_check_env(gym.make(env_id).unwrapped, warn=True)
+
+
+def test_spaces_and_registration(env):
+    assert env.action_space == gym.spaces.Box(-1, 1, (4,), np.float32)
+    assert env.observation_space.dtype == np.float32 and env.observation_space.shape == (65,)
+    assert env.spec.max_episode_steps == 250
+    assert env.unwrapped.dt == pytest.approx(0.02)
+
+
+def test_reward_is_the_sum_of_its_terms_and_obs_are_fresh(env):
+    obs, info = env.reset(seed=3)
+    previous = obs
+    for _ in range(60):
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert len(terms) == 5
+        assert reward == sum(terms)
+        assert np.all(np.isfinite(obs)) and env.observation_space.contains(obs)
+        assert not np.shares_memory(obs, previous)
+        for key in ("tip_orientation_error", "tip_position_error", "is_success"):
+            assert key in info
+        assert info["motor_torque"].shape == (4,)
+        previous = obs
+
+
+def _rollout(env_id, seed, steps=500, **kwargs):
+    env = gym.make(env_id, **kwargs)
+    env.action_space.seed(seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    rewards = []
+    for _ in range(steps):
+        obs, r, term, trunc, _ = env.step(env.action_space.sample())
+        out.append(obs)
+        rewards.append(r)
+        if term or trunc:
+            obs, _ = env.reset()
+            out.append(obs)
+    return np.array(out), np.array(rewards)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_same_seed_same_rollout(env_id):
+    o1, r1 = _rollout(env_id, 7, randomization={"gear_ratio_error": 0.1, "observation_noise": 0.001})
+    o2, r2 = _rollout(env_id, 7, randomization={"gear_ratio_error": 0.1, "observation_noise": 0.001})
+    np.testing.assert_array_equal(o1, o2)
+    np.testing.assert_array_equal(r1, r2)
+    o3, _ = _rollout(env_id, 8, steps=5)
+    assert not np.array_equal(o1[:6], o3)
+
+
+def test_neutral_reset_holds_still_for_five_seconds(env):
+    env.reset(seed=0, options={"start": "neutral"})
+    u = env.unwrapped
+    u.physics.forward()
+    nodes0 = u.physics.node_positions()
+    for _ in range(250):
+        env.step(np.zeros(4, np.float32))
+    assert np.max(np.linalg.norm(u.physics.node_positions() - nodes0, axis=-1)) < 1e-4
+
+
+def test_ik_reset_starts_at_rest_in_equilibrium(env):
+    env.reset(seed=1, options={"start": "ik"})
+    u = env.unwrapped
+    lin, ang = u.physics.vertebra_velocities()
+    assert np.abs(lin).max() < 1e-6 and np.abs(ang).max() < 1e-6
+    assert np.any(np.abs(u.spindle_angles) > 0.01)
+    R0, p0 = u.physics.vertebra_poses()
+    u.physics.step(200)
+    assert np.abs(u.physics.vertebra_poses()[1] - p0).max() < 1e-5  # it was an equilibrium
+
+
+def test_reset_with_a_given_target(env):
+    obs, info = env.reset(seed=0, options={"target": (0.05, -0.02, 0.01)})
+    np.testing.assert_allclose(info["target"], [0.05, -0.02, 0.01])
+    np.testing.assert_allclose(obs[56:59], [0.05, -0.02, 0.01], rtol=1e-6)
+    with pytest.raises(ValueError, match="target"):
+        env.reset(options={"target": (0.1,)})
+    with pytest.raises(ValueError, match="start"):
+        env.reset(options={"start": "sideways"})
+
+
+def test_targets_are_sampled_in_the_documented_workspace(env):
+    u = env.unwrapped
+    w = u.config.workspace
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        t = u.sample_target(rng)
+        assert np.all(np.abs(t[:2]) <= w.theta_max)
+        assert abs(t[2]) <= (w.psi_max if u.config.task == "bend_twist" else 0.0)
+    # The corners of the workspace are feasible for the exact inverse statics.
+    for sx in (-1, 1):
+        for sy in (-1, 1):
+            for sp in (-1, 1):
+                u.inverse.solve(sx * w.theta_max, sy * w.theta_max, sp * w.psi_max)
+
+
+def test_twist_spindle_twists_about_the_axis():
+    env = gym.make("UltraSpine/BendTwist-v0")
+    env.reset(seed=0, options={"target": (0, 0, 0)})
+    for _ in range(50):
+        env.step(np.array([0, 0, 1, 0], np.float32))
+    R, p = env.unwrapped.physics.vertebra_poses()
+    yaw = np.arctan2(R[-1][1, 0], R[-1][0, 0])
+    assert abs(yaw) > 0.1
+    assert np.linalg.norm(p[-1][:2]) < 0.02
+
+
+@pytest.mark.parametrize("spindle, direction", [(0, (1, 0)), (1, (-1, 0)), (2, (0, -1)), (3, (0, 1))])
+def test_column_spindle_bends_toward_its_column(spindle, direction):
+    env = gym.make("UltraSpine/Bend-v0")
+    env.reset(seed=0, options={"target": (0, 0)})
+    a = np.zeros(4, np.float32)
+    a[spindle] = 1.0
+    for _ in range(40):
+        env.step(a)
+    _, p = env.unwrapped.physics.vertebra_poses()
+    tip = p[-1][:2]
+    assert tip @ np.array(direction, float) > 0.02  # moved > 2 cm toward the column
+    assert abs(tip @ np.array(direction[::-1], float)) < 0.005
+
+
+def test_rgb_render():
+    env = gym.make("UltraSpine/Bend-v0", render_mode="rgb_array")
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 1
+    env.close()
+
+
+def test_divergence_terminates_and_reset_recovers(env):
+    env.reset(seed=0)
+    u = env.unwrapped
+    u.physics.data.qvel[:] = np.nan
+    obs, reward, terminated, truncated, info = env.step(np.zeros(4, np.float32))
+    assert terminated and info["diverged"] and np.all(np.isfinite(obs)) and np.isfinite(reward)
+    obs, _ = env.reset(seed=1)
+    obs, _, terminated, _, info = env.step(np.zeros(4, np.float32))
+    assert not terminated and not info["diverged"]
+
+
+def test_overload_terminates(tmp_path):
+    data = yaml.safe_load((CONFIG_DIR / "spine" / "paper.yaml").read_text())
+    data["tension_limit"] = 60.0  # below the upright saddle tensions of the routed spine
+    spine = tmp_path / "weak.yaml"
+    spine.write_text(yaml.safe_dump(data))
+    env = gym.make("UltraSpine/Bend-v0", spine=str(spine))
+    env.reset(seed=0)
+    _, _, terminated, _, info = env.step(np.zeros(4, np.float32))
+    assert terminated and info["overload"] and info["max_tension"] > 60.0
+
+
+def test_spindle_travel_is_enforced_and_reported(env):
+    env.reset(seed=0, options={"target": (0, 0, 0)})
+    u = env.unwrapped
+    for _ in range(120):
+        _, _, term, _, info = env.step(np.array([1, 0, 0, 0], np.float32))
+        if term:
+            break
+    assert u.spindle_angles[0] == pytest.approx(u.actuation.travel[0, 1])
+    assert info["spindle_at_limit"][0]
+
+
+def test_bad_actions_raise(env):
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"\[1\]"):
+        env.step(np.array([0, np.nan, 0, 0], np.float32))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3, np.float32))
+    with pytest.raises(ValueError, match="dtype"):
+        env.step(np.array(["a", "b", "c", "d"]))
+    env.step(np.full(4, 7.0, np.float32))  # out of range: clipped
+    assert np.all(env.unwrapped.spindle_angles > 0)
+
+
+def test_env_overrides_are_validated():
+    from ultra_spine_env.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="gear_ratio_error"):
+        gym.make("UltraSpine/Bend-v0", randomization={"gear_ratio_error": -0.1})
+    with pytest.raises(ConfigError, match="unknown key"):
+        gym.make("UltraSpine/Bend-v0", rewardz={})
+
+
+def test_gear_ratio_error_changes_the_hardware_only():
+    env = gym.make("UltraSpine/Bend-v0", randomization={"gear_ratio_error": 0.1}).unwrapped
+    env.reset(seed=0)
+    G_hw = env._G_hw
+    assert not np.allclose(G_hw, env.actuation.G)
+    np.testing.assert_array_equal(G_hw == 0, env.actuation.G == 0)
+    nz = env.actuation.G != 0
+    assert np.abs(G_hw[nz] / env.actuation.G[nz] - 1).max() <= 0.1

@@ -1,0 +1,196 @@
+"""Spindles and gear ratios (DESIGN.md §2): the coupling matrix G, built from a layout file.
+
+Rotating spindle s by phi_s [rad] changes the rest lengths as
+    L0 = L0_neutral - X G phi,
+with X the smallest drum radius [m] and G (n_cables, n_spindles) the signed gear ratios. A winding
+``{column: A, vertebra: k, ratio: r}`` names the routed vertical cable of column A from the base to
+vertebra k; in the segmented model it becomes the segments of that column, gap (j-1, j) changing by
+r_j - r_{j-1} (the paper's Eq. 11). A winding ``{saddle: DA, gaps: all | [0, 2], ratio: r}`` names
+saddle cables, the same in both cable models.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .config import from_mapping, load_yaml, resolve_config, spec
+from .errors import ConfigError
+from .geometry import NODE_NAMES, SADDLES, saddle_name, vertical_name
+
+
+@dataclass(frozen=True)
+class Winding:
+    """One drum of a spindle: the cable(s) it winds and the signed gear ratio."""
+
+    ratio: float = spec("signed gear ratio (positive winds, i.e. shortens, for positive rotation)", lo=-100.0, hi=100.0)
+    column: str | None = spec("vertical column (A-D) of a routed vertical cable", choices=NODE_NAMES, default=None)
+    vertebra: int | None = spec("top vertebra of that routed vertical cable", lo=1, hi=1000, default=None)
+    saddle: str | None = spec(
+        "saddle pair (lower node + upper node)", choices=tuple(a + b for a, b in SADDLES), default=None
+    )
+    gaps: str | tuple[int, ...] | None = spec("gaps of the saddle: 'all' or a list of gap indices", default=None)
+
+    def validate(self) -> None:
+        if (self.column is None) == (self.saddle is None):
+            raise ConfigError("a winding names either a column (with a vertebra) or a saddle (with gaps)")
+        if self.column is not None and self.vertebra is None:
+            raise ConfigError(f"winding of column {self.column} needs 'vertebra'")
+        if self.saddle is not None and self.gaps is None:
+            raise ConfigError(f"winding of saddle {self.saddle} needs 'gaps' ('all' or a list)")
+
+
+@dataclass(frozen=True)
+class Motor:
+    """The spindle motor."""
+
+    max_torque: float = spec("largest spindle torque [N m]", lo=0.0, lo_open=True, hi=1000.0)
+    max_speed: float = spec("spindle speed at action +-1 [rad/s]", lo=0.0, lo_open=True, hi=1000.0)
+
+
+@dataclass(frozen=True)
+class Spindle:
+    """A motor shaft with several drums."""
+
+    name: str = spec("spindle name")
+    travel: tuple[float, float] = spec("spindle angle range [rad]", lo=-100.0, hi=100.0)
+    windings: tuple[Winding, ...] = spec("the drums of this spindle")
+
+    def validate(self) -> None:
+        if not self.travel[0] < self.travel[1]:
+            raise ConfigError(f"spindle {self.name}: travel {list(self.travel)} needs low < high")
+        if not self.travel[0] <= 0.0 <= self.travel[1]:
+            raise ConfigError(f"spindle {self.name}: travel {list(self.travel)} must contain 0 (the neutral pose)")
+        if not self.windings:
+            raise ConfigError(f"spindle {self.name} winds no cable")
+
+
+@dataclass(frozen=True)
+class ActuationLayout:
+    """A layout file: spindles, their drums and the motor."""
+
+    name: str = spec("layout name")
+    drum_radius: float = spec("smallest drum radius X [m]", lo=0.0, lo_open=True, hi=1.0)
+    motor: Motor = spec("motor limits")
+    spindles: tuple[Spindle, ...] = spec("the spindles, in action order")
+
+    def validate(self) -> None:
+        names = [s.name for s in self.spindles]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"spindle names repeat: {names}")
+
+    @property
+    def spindle_names(self) -> tuple[str, ...]:
+        """Spindle names, in action order."""
+        return tuple(s.name for s in self.spindles)
+
+    @property
+    def travel(self) -> np.ndarray:
+        """Spindle angle limits (n_spindles, 2) [rad]."""
+        return np.array([s.travel for s in self.spindles], dtype=float)
+
+    def coupling_matrix(self, cable_names: tuple[str, ...], n_vertebrae: int, cable_model: str) -> np.ndarray:
+        """The signed gear ratios G (n_cables, n_spindles) for one spine and cable model."""
+        index = {name: i for i, name in enumerate(cable_names)}
+        G = np.zeros((len(cable_names), len(self.spindles)))
+        for s, spindle in enumerate(self.spindles):
+            columns: dict[str, dict[int, float]] = {}
+            for w in spindle.windings:
+                if w.saddle is not None:
+                    gaps = range(n_vertebrae - 1) if w.gaps == "all" else w.gaps
+                    if isinstance(gaps, str):
+                        raise ConfigError(f"spindle {spindle.name}: gaps must be 'all' or a list, got {gaps!r}")
+                    for gap in gaps:
+                        if not 0 <= gap < n_vertebrae - 1:
+                            raise ConfigError(
+                                f"spindle {spindle.name}: saddle gap {gap} outside [0, {n_vertebrae - 2}]"
+                            )
+                        G[index[saddle_name(w.saddle, gap)], s] += w.ratio
+                else:
+                    if w.vertebra >= n_vertebrae:
+                        raise ConfigError(
+                            f"spindle {spindle.name}: column {w.column} vertebra {w.vertebra} "
+                            f"outside [1, {n_vertebrae - 1}]"
+                        )
+                    columns.setdefault(w.column, {})[w.vertebra] = w.ratio
+            for column, ratios in columns.items():
+                if cable_model == "routed":
+                    for k, r in ratios.items():
+                        G[index[vertical_name(column, 0, k)], s] += r
+                    continue
+                top = max(ratios)
+                if sorted(ratios) != list(range(1, top + 1)):
+                    raise ConfigError(
+                        f"spindle {spindle.name}: the segmented model needs column {column}'s windings for "
+                        f"vertebrae 1..{top} without gaps (Eq. 11), got {sorted(ratios)}"
+                    )
+                previous = 0.0
+                for k in range(1, top + 1):
+                    G[index[vertical_name(column, k - 1, k)], s] += ratios[k] - previous
+                    previous = ratios[k]
+        return G
+
+
+def load_layout(path_or_name: str | Path) -> ActuationLayout:
+    """Load `configs/actuation/<name>.yaml` (or a path) into an `ActuationLayout`."""
+    path = resolve_config(path_or_name, "actuation")
+    return from_mapping(ActuationLayout, load_yaml(path), source=path)
+
+
+class Actuation:
+    """A layout bound to one spine: the coupling matrix, neutral rest lengths and the drive law.
+
+    Attributes:
+        G: nominal coupling matrix (n_cables, n_spindles), what a controller assumes.
+        neutral_rest_lengths: rest lengths at phi = 0 [m] (the exact IK of the upright pose).
+    """
+
+    def __init__(
+        self,
+        layout: ActuationLayout,
+        cable_names: tuple[str, ...],
+        n_vertebrae: int,
+        cable_model: str,
+        neutral_rest_lengths: np.ndarray,
+        min_rest_length: float = 0.005,
+    ):
+        self.layout = layout
+        self.cable_names = cable_names
+        self.G = layout.coupling_matrix(cable_names, n_vertebrae, cable_model)
+        self.X = layout.drum_radius
+        self.neutral_rest_lengths = np.asarray(neutral_rest_lengths, dtype=float).copy()
+        self.travel = layout.travel
+        self.n_spindles = len(layout.spindles)
+        self._check_travel(min_rest_length)
+
+    def _check_travel(self, min_rest_length: float) -> None:
+        """Every corner of the travel box keeps every rest length >= `min_rest_length` [m]."""
+        corners = np.array(np.meshgrid(*self.travel)).reshape(self.n_spindles, -1)
+        rest = self.neutral_rest_lengths[:, None] - self.X * self.G @ corners
+        worst = np.unravel_index(np.argmin(rest), rest.shape)
+        if rest[worst] < min_rest_length:
+            raise ConfigError(
+                f"layout {self.layout.name}: spindle travel {self.travel.tolist()} [rad] drives cable "
+                f"{self.cable_names[worst[0]]} to a rest length of {rest[worst]:.4g} m "
+                f"(at least {min_rest_length} m expected); shorten the travel",
+                key="spindles.travel",
+            )
+
+    def rest_lengths(self, phi: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
+        """Rest lengths [m] at spindle angles `phi` [rad], through G (default: nominal)."""
+        G = self.G if G is None else G
+        return self.neutral_rest_lengths - self.X * (G @ phi)
+
+    def spindle_torques(self, tensions: np.ndarray, G: np.ndarray | None = None) -> np.ndarray:
+        """Torque each spindle's motor holds [N m]: X sum_c G[c, s] tension_c."""
+        G = self.G if G is None else G
+        return self.X * (tensions @ G)
+
+    def fit_angles(self, rest_lengths: np.ndarray) -> np.ndarray:
+        """Least-squares spindle angles [rad] whose nominal rest lengths best match `rest_lengths`,
+        clipped to the travel."""
+        target = (self.neutral_rest_lengths - rest_lengths) / self.X
+        phi, *_ = np.linalg.lstsq(self.G, target, rcond=None)
+        return np.clip(phi, self.travel[:, 0], self.travel[:, 1])

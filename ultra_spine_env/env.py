@@ -1,0 +1,383 @@
+"""The Gymnasium environment of the ULTRA Spine.
+
+`UltraSpineEnv` wires config -> geometry -> model -> physics -> actuation -> task; ids are registered
+in `ultra_spine_env/__init__.py`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from .actuation import Actuation, load_layout
+from .config import load_spine_config
+from .env_config import EnvConfig, load_env_config
+from .errors import ConfigError
+from .geometry import pose_family
+from .physics import SpinePhysics
+from .rotations import log_map
+from .statics import ForwardStatics, InverseStatics
+
+REWARD_TERMS = ("orientation", "position", "effort", "torque", "success")
+
+
+class UltraSpineEnv(gym.Env):
+    """Drive the ULTRA Spine's four spindles so its top vertebra reaches a target pose.
+
+    ## Action
+    `Box(-1, 1, (4,), float32)`: spindle speed commands, one per spindle of the layout, in its
+    order (`columns`: column_A..D; `bend_twist`: bend_x, bend_y, twist, tension). Entry a_s turns
+    spindle s at a_s * motor.max_speed [rad/s] for one control period; the angle is then clipped to
+    the spindle's travel (`info["spindle_at_limit"]`). Out-of-range actions are clipped to [-1, 1];
+    NaN or infinite entries, or a wrong shape or dtype, raise `ValueError`.
+
+    ## Observation
+    A flat float32 vector, base-frame quantities (n = 5 vertebrae: 65 entries, 97 with tensions):
+
+    | slice | content | unit |
+    |---|---|---|
+    | per moving vertebra i = 1..n-1, 13 entries: | | |
+    | [0:3] | centroid position | m |
+    | [3:7] | orientation quaternion (w, x, y, z), w >= 0 | - |
+    | [7:10] | linear velocity | m/s |
+    | [10:13] | angular velocity (vertebra frame) | rad/s |
+    | next 4 | spindle angles | rad |
+    | next 3 | target (theta_x, theta_y, psi) per gap | rad |
+    | next 3 | tip orientation error, rotation vector from the tip to the target | rad |
+    | next 3 | tip position error, target centroid minus tip centroid | m |
+    | last n_cables (`observe_tensions`) | cable tensions | N |
+
+    ## Target
+    (theta_x, theta_y, psi) [rad per gap] of the paper's pose family, uniform in the config's
+    workspace box (psi = 0 for `bend`). Four spindles cannot put the spine exactly in a pose of
+    the family, so the target pose is the reachable one of `reachable_pose`: the nominal spine's
+    equilibrium at the least-squares spindle angles of the family pose's exact IK rest lengths.
+    `info["family_orientation_error"]`/`["family_position_error"]` measure the tip against the
+    family pose itself.
+
+    ## Reward
+    reward = - w_orientation * e_rot - w_position * e_pos - w_effort * mean(a^2)
+             - w_torque * sum_s max(0, |tau_s| - tau_max) + w_success * [success],
+    each signed term in `info["reward_<term>"]`; they sum exactly to the reward.
+
+    ## Episode end
+    `terminated` when the physics diverges (non-finite state or a MuJoCo instability warning;
+    `info["diverged"]`) or a cable's tension exceeds the spine's `tension_limit`
+    (`info["overload"]`); truncation by the registered time limit (5 s: 250 steps of 20 ms).
+
+    ## Arguments
+    `config`: an env config name (configs/env) or path; any key of it can be overridden by keyword
+    (nested dicts merge), e.g. `gym.make("UltraSpine/Bend-v0", randomization={"gear_ratio_error": 0.1})`.
+    `render_mode`: None or "rgb_array".
+
+    ## Reset options
+    `target`: (theta_x, theta_y[, psi]) [rad per gap] instead of a sampled one; `start`: "neutral"
+    (the upright exact equilibrium) or "ik" (a sampled pose's IK rest lengths fitted by spindle
+    angles, started at the forward-statics equilibrium of those angles, at rest).
+
+    ## Version history
+    v0: first release.
+    """
+
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+
+    def __init__(self, config: str | EnvConfig = "bend", render_mode: str | None = None, **overrides: Any):
+        if isinstance(config, EnvConfig):
+            if overrides:
+                raise ConfigError("pass overrides with a config name, not with an EnvConfig")
+            self.config = config
+        else:
+            self.config = load_env_config(config, **overrides)
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        c = self.config
+        self.spine_cfg = load_spine_config(c.spine)
+        self.physics = SpinePhysics.from_config(self.spine_cfg, c.cable_model)
+        self.inverse = InverseStatics(self.spine_cfg, c.cable_model, "exact")
+        self.forward = ForwardStatics(self.spine_cfg, c.cable_model)
+        neutral = self.inverse.solve(0.0, 0.0, 0.0)
+        self._neutral_pose = (neutral.R, neutral.p)
+        layout = load_layout(c.layout)
+        if len(layout.spindles) != 4:
+            raise ConfigError(
+                f"layout {layout.name} has {len(layout.spindles)} spindles; the env drives 4", key="layout"
+            )
+        self.actuation = Actuation(
+            layout, self.physics.cable_names, self.spine_cfg.n_vertebrae, c.cable_model, neutral.rest_lengths
+        )
+        self.n_substeps = max(1, int(round(c.control_dt / self.physics.model.opt.timestep)))
+        self.dt = self.n_substeps * self.physics.model.opt.timestep
+        n_move = self.spine_cfg.n_vertebrae - 1
+        self._obs_size = 13 * n_move + 4 + 3 + 6 + (self.physics.n_cables if c.observe_tensions else 0)
+        self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
+        self.observation_space = spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
+        self._renderer = None
+        self._reachable_cache: dict = {}
+        self._phi = np.zeros(4)
+        self._G_hw = self.actuation.G
+        self._target = np.zeros(3)
+        self._target_pose = self._family_pose = self._neutral_pose
+        self._target_phi = np.zeros(4)
+        self._last_obs = np.zeros(self._obs_size, np.float32)
+
+    # --- task ---
+    def sample_target(self, rng: np.random.Generator | None = None) -> np.ndarray:
+        """A target (theta_x, theta_y, psi) [rad per gap], uniform in the workspace box."""
+        rng = self.np_random if rng is None else rng
+        w = self.config.workspace
+        psi_max = w.psi_max if self.config.task == "bend_twist" else 0.0
+        theta = rng.uniform(-w.theta_max, w.theta_max, size=2)
+        psi = rng.uniform(-psi_max, psi_max) if psi_max > 0 else 0.0
+        return np.array([theta[0], theta[1], psi])
+
+    def target_pose(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Vertebra poses (R, p) of the pose family at `target` (theta_x, theta_y, psi)."""
+        s = self.spine_cfg
+        return pose_family(s.n_vertebrae, s.spacing, s.edge_length, *target)
+
+    def reachable_pose(self, target: np.ndarray) -> tuple[np.ndarray, tuple[np.ndarray, np.ndarray]]:
+        """Spindle angles [rad] and equilibrium poses (R, p) that realise `target` on the nominal spine.
+
+        The pose family pose itself is out of reach of four spindles (one set of gear ratios cannot
+        fit every cable: the paper's point), so the pose the tip must reach is where the nominal
+        spine settles with the spindles at the least-squares fit of the pose's exact IK rest
+        lengths: the paper's design, realised. Reachable by construction; missed by hardware whose
+        gear ratios, springs or masses differ from the nominal ones.
+        """
+        key = tuple(np.round(np.asarray(target, dtype=float), 12))
+        cached = self._reachable_cache.get(key)
+        if cached is None:
+            sol = self.inverse.solve(*target)
+            phi = self.actuation.fit_angles(sol.rest_lengths)
+            R, p, _ = self.forward.solve(self.actuation.rest_lengths(phi), init=(sol.R, sol.p))
+            cached = (phi, (R, p))
+            if len(self._reachable_cache) > 4096:
+                self._reachable_cache.clear()
+            self._reachable_cache[key] = cached
+        return cached[0].copy(), cached[1]
+
+    def tip_errors(self, reference: tuple[np.ndarray, np.ndarray] | None = None):
+        """(orientation error [rad], position error [m], rotation vector [rad], position vector [m])
+        of the top vertebra against the target pose (or `reference` poses), base frame."""
+        R, p = self.physics.vertebra_poses()
+        Rb, pb = R[0], p[0]
+        R_tip, p_tip = Rb.T @ R[-1], Rb.T @ (p[-1] - pb)
+        ref = self._target_pose if reference is None else reference
+        Rt, pt = ref[0][-1], ref[1][-1]
+        rotvec = R_tip @ log_map(R_tip.T @ Rt)
+        dpos = pt - p_tip
+        return float(np.linalg.norm(rotvec)), float(np.linalg.norm(dpos)), rotvec, dpos
+
+    # --- hardware ---
+    def _draw_hardware(self) -> None:
+        """Sample this episode's hardware (gear ratios, K, damping, masses) from the config's spreads."""
+        r = self.config.randomization
+        s, ph = self.spine_cfg, self.physics
+        rng = self.np_random
+        n_c = ph.n_cables
+        G = self.actuation.G
+        self._G_hw = (
+            G * (1.0 + rng.uniform(-r.gear_ratio_error, r.gear_ratio_error, G.shape)) if r.gear_ratio_error else G
+        )
+        self._stiffness = (
+            s.stiffness * (1.0 + rng.uniform(-r.stiffness_spread, r.stiffness_spread, n_c))
+            if r.stiffness_spread
+            else s.stiffness
+        )
+        damping = (
+            s.damping * (1.0 + rng.uniform(-r.damping_spread, r.damping_spread, n_c)) if r.damping_spread else s.damping
+        )
+        n_move = s.n_vertebrae - 1
+        self._mass_scale = (
+            1.0 + rng.uniform(-r.mass_spread, r.mass_spread, n_move) if r.mass_spread else np.ones(n_move)
+        )
+        ph.set_cable_stiffness(self._stiffness)
+        ph.set_cable_damping(damping)
+        ph.set_vertebra_masses(self._mass_scale)
+
+    def hardware_rest_lengths(self, phi: np.ndarray) -> np.ndarray:
+        """Rest lengths [m] that the simulated hardware (with its gear ratio error) gives at `phi` [rad]."""
+        return self.actuation.rest_lengths(phi, self._G_hw)
+
+    # --- gym API ---
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"target", "start"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; expected 'target' and/or 'start'")
+        target = options.get("target")
+        if target is None:
+            self._target = self.sample_target()
+        else:
+            t = np.asarray(target, dtype=float).ravel()
+            if t.shape not in ((2,), (3,)) or not np.all(np.isfinite(t)):
+                raise ValueError(f"reset option 'target' must be 2 or 3 finite angles [rad], got {target!r}")
+            self._target = np.append(t, 0.0) if t.shape == (2,) else t
+        self._family_pose = self.target_pose(self._target)
+        self._target_phi, self._target_pose = self.reachable_pose(self._target)
+        start = options.get("start", self.config.start)
+        if start not in ("neutral", "ik"):
+            raise ValueError(f"reset option 'start' must be 'neutral' or 'ik', got {start!r}")
+        start_pose = self.sample_target() if start == "ik" else None
+        self._draw_hardware()
+        ph = self.physics
+        ph.reset()
+        if start_pose is None:
+            self._phi = np.zeros(4)
+            init = self._neutral_pose
+        else:
+            sol = self.inverse.solve(*start_pose)
+            self._phi = self.actuation.fit_angles(sol.rest_lengths)
+            init = (sol.R, sol.p)
+        rest = self.hardware_rest_lengths(self._phi)
+        ph.set_rest_lengths(rest)
+        if start_pose is None and not self.config.randomization.hardware_varies:
+            R, p = init  # the upright exact equilibrium
+        else:
+            mass = self.spine_cfg.mass * self._mass_scale
+            R, p, _ = self.forward.solve(rest, init=init, stiffness=self._stiffness, mass=mass)
+        ph.set_vertebra_poses(R, p)
+        self._steps = 0
+        obs = self._observation()
+        self._last_obs = obs
+        (e_rot, e_pos, torque), tensions = self._errors_and_torque()
+        return obs, self._info(np.zeros(4), self._terms(np.zeros(4), e_rot, e_pos, torque), tensions=tensions)
+
+    def _check_action(self, action: Any) -> np.ndarray:
+        a = np.asarray(action)
+        if a.dtype.kind not in "fiu":
+            raise ValueError(f"action dtype must be a real number type, got {a.dtype}")
+        if a.shape != (4,):
+            raise ValueError(f"action must have shape (4,), got {a.shape}")
+        a = a.astype(np.float64)
+        bad = ~np.isfinite(a)
+        if bad.any():
+            raise ValueError(f"action entries {np.flatnonzero(bad).tolist()} are not finite: {a.tolist()}")
+        return np.clip(a, -1.0, 1.0)
+
+    def step(self, action: Any):
+        a = self._check_action(action)
+        lay = self.actuation
+        phi = self._phi + a * lay.layout.motor.max_speed * self.dt
+        lo, hi = lay.travel[:, 0], lay.travel[:, 1]
+        at_limit = (phi <= lo) | (phi >= hi)
+        self._phi = np.clip(phi, lo, hi)
+        ph = self.physics
+        ph.set_rest_lengths(self.hardware_rest_lengths(self._phi))
+        ph.step(self.n_substeps)
+        ph.forward()
+        self._steps += 1
+        diverged = not ph.state_is_finite() or ph.has_warning()
+        if diverged:
+            terms = {f"reward_{t}": 0.0 for t in REWARD_TERMS}
+            info = {
+                "diverged": True,
+                "overload": False,
+                "is_success": False,
+                **terms,
+                "tip_orientation_error": float("nan"),
+                "tip_position_error": float("nan"),
+                "motor_torque": np.zeros(4),
+                "spindle_at_limit": at_limit,
+                "max_tension": float("nan"),
+            }
+            return self._last_obs.copy(), 0.0, True, False, info
+        (e_rot, e_pos, torque), tensions = self._errors_and_torque()
+        terms = self._terms(a, e_rot, e_pos, torque)
+        reward = float(sum(terms.values()))
+        info = self._info(a, terms, at_limit=at_limit, tensions=tensions)
+        terminated = bool(info["overload"])
+        obs = self._observation()
+        self._last_obs = obs
+        return obs, reward, terminated, False, info
+
+    # --- pieces ---
+    def _errors_and_torque(self):
+        tensions = self.physics.cable_tensions()
+        e_rot, e_pos, _, _ = self.tip_errors()
+        torque = self.actuation.spindle_torques(tensions, self._G_hw)
+        return (e_rot, e_pos, torque), tensions
+
+    def _terms(self, a: np.ndarray, e_rot: float, e_pos: float, torque: np.ndarray) -> dict[str, float]:
+        w = self.config.reward
+        over = np.maximum(np.abs(torque) - self.actuation.layout.motor.max_torque, 0.0)
+        success = e_rot < self.config.success_orientation and e_pos < self.config.success_position
+        return {
+            "reward_orientation": -w.orientation * e_rot,
+            "reward_position": -w.position * e_pos,
+            "reward_effort": -w.effort * float(np.mean(a**2)),
+            "reward_torque": -w.torque * float(np.sum(over)),
+            "reward_success": w.success * float(success),
+        }
+
+    def _info(self, a, terms, at_limit=None, tensions=None) -> dict[str, Any]:
+        e_rot, e_pos, _, _ = self.tip_errors()
+        tensions = self.physics.cable_tensions() if tensions is None else tensions
+        torque = self.actuation.spindle_torques(tensions, self._G_hw)
+        return {
+            **terms,
+            "tip_orientation_error": e_rot,
+            "tip_position_error": e_pos,
+            "motor_torque": torque,
+            "is_success": bool(e_rot < self.config.success_orientation and e_pos < self.config.success_position),
+            "diverged": False,
+            "overload": bool(np.max(tensions) > self.spine_cfg.tension_limit),
+            "max_tension": float(np.max(tensions)),
+            "family_orientation_error": self.tip_errors(self._family_pose)[0],
+            "family_position_error": self.tip_errors(self._family_pose)[1],
+            "spindle_angles": self._phi.copy(),
+            "spindle_at_limit": np.zeros(4, bool) if at_limit is None else at_limit,
+            "target": self._target.copy(),
+        }
+
+    def _observation(self) -> np.ndarray:
+        ph = self.physics
+        R, p = ph.vertebra_poses()
+        Rb, pb = R[0], p[0]
+        pos = (p[1:] - pb) @ Rb  # base frame
+        quat = ph.vertebra_quaternions()
+        quat *= np.where(quat[:, :1] < 0, -1.0, 1.0)
+        lin, ang = ph.vertebra_velocities()
+        per_vertebra = np.hstack([pos, quat, lin @ Rb, ang])
+        _, _, rotvec, dpos = self.tip_errors()
+        parts = [per_vertebra.ravel(), self._phi, self._target, rotvec, dpos]
+        if self.config.observe_tensions:
+            parts.append(ph.cable_tensions())
+        obs = np.concatenate(parts)
+        noise = self.config.randomization.observation_noise
+        if noise:
+            obs = obs + self.np_random.normal(0.0, noise, obs.shape)
+        return obs.astype(np.float32)
+
+    def render(self):
+        if self.render_mode != "rgb_array":
+            return None
+        import mujoco
+
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.physics.model, height=480, width=640)
+            self._camera = mujoco.MjvCamera()
+            self._camera.lookat[:] = (0.0, 0.0, 0.15)
+            self._camera.distance, self._camera.azimuth, self._camera.elevation = 0.9, 135.0, -15.0
+        self._renderer.update_scene(self.physics.data, camera=self._camera)
+        return self._renderer.render()
+
+    def close(self):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+    @property
+    def spindle_angles(self) -> np.ndarray:
+        """Current spindle angles [rad]."""
+        return self._phi.copy()
+
+    @property
+    def target(self) -> np.ndarray:
+        """The episode's target (theta_x, theta_y, psi) [rad per gap]."""
+        return self._target.copy()
