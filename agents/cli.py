@@ -76,18 +76,26 @@ def _run_ik(args: argparse.Namespace) -> int:
     return 0
 
 
+#: Modules that add a subcommand: each has `add_parser(subparsers)` that sets `func` on its parser.
+SUBCOMMAND_MODULES = ("agents.evaluate", "agents.record", "agents.paper_cli", "agents.bench")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of `ultra-spine` and its subcommands."""
+    import importlib
+
     parser = argparse.ArgumentParser(prog="ultra-spine", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     _add_ik(sub)
-    for extra in _EXTRA_COMMANDS:
-        extra(sub)
+    for name in SUBCOMMAND_MODULES:
+        try:
+            module = importlib.import_module(name)
+        except ModuleNotFoundError as err:
+            if err.name == name:  # not written yet
+                continue
+            raise
+        module.add_parser(sub)
     return parser
-
-
-#: Subcommands registered by other modules (evaluate, record, paper, bench).
-_EXTRA_COMMANDS: list = []
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -6,6 +6,7 @@ in `ultra_spine_env/__init__.py`.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import gymnasium as gym
@@ -111,8 +112,12 @@ class UltraSpineEnv(gym.Env):
         )
         self.n_substeps = max(1, int(round(c.control_dt / self.physics.model.opt.timestep)))
         self.dt = self.n_substeps * self.physics.model.opt.timestep
-        n_move = self.spine_cfg.n_vertebrae - 1
+        n_move = self._n_move = self.spine_cfg.n_vertebrae - 1
+        if not (np.allclose(self.physics.base_R, np.eye(3)) and np.allclose(self.physics.base_pos, 0.0)):
+            raise RuntimeError("the observation assumes the base vertebra upright at the origin")
+        self._max_torque = layout.motor.max_torque
         self._obs_size = 13 * n_move + 4 + 3 + 6 + (self.physics.n_cables if c.observe_tensions else 0)
+        self._obs_buffer = np.zeros(self._obs_size)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
         self._renderer = None
@@ -163,14 +168,8 @@ class UltraSpineEnv(gym.Env):
     def tip_errors(self, reference: tuple[np.ndarray, np.ndarray] | None = None):
         """(orientation error [rad], position error [m], rotation vector [rad], position vector [m])
         of the top vertebra against the target pose (or `reference` poses), base frame."""
-        R, p = self.physics.vertebra_poses()
-        Rb, pb = R[0], p[0]
-        R_tip, p_tip = Rb.T @ R[-1], Rb.T @ (p[-1] - pb)
-        ref = self._target_pose if reference is None else reference
-        Rt, pt = ref[0][-1], ref[1][-1]
-        rotvec = R_tip @ log_map(R_tip.T @ Rt)
-        dpos = pt - p_tip
-        return float(np.linalg.norm(rotvec)), float(np.linalg.norm(dpos)), rotvec, dpos
+        R_tip, p_tip = self.physics.tip_pose()
+        return _pose_error(R_tip, p_tip, self._target_pose if reference is None else reference)
 
     # --- hardware ---
     def _draw_hardware(self) -> None:
@@ -243,10 +242,10 @@ class UltraSpineEnv(gym.Env):
             R, p, _ = self.forward.solve(rest, init=init, stiffness=self._stiffness, mass=mass)
         ph.set_vertebra_poses(R, p)
         self._steps = 0
-        obs = self._observation()
+        m = self._measure()
+        obs = self._observation(m)
         self._last_obs = obs
-        (e_rot, e_pos, torque), tensions = self._errors_and_torque()
-        return obs, self._info(np.zeros(4), self._terms(np.zeros(4), e_rot, e_pos, torque), tensions=tensions)
+        return obs, self._info(self._terms(np.zeros(4), m), m)
 
     def _check_action(self, action: Any) -> np.ndarray:
         a = np.asarray(action)
@@ -258,7 +257,7 @@ class UltraSpineEnv(gym.Env):
         bad = ~np.isfinite(a)
         if bad.any():
             raise ValueError(f"action entries {np.flatnonzero(bad).tolist()} are not finite: {a.tolist()}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
     def step(self, action: Any):
         a = self._check_action(action)
@@ -266,7 +265,7 @@ class UltraSpineEnv(gym.Env):
         phi = self._phi + a * lay.layout.motor.max_speed * self.dt
         lo, hi = lay.travel[:, 0], lay.travel[:, 1]
         at_limit = (phi <= lo) | (phi >= hi)
-        self._phi = np.clip(phi, lo, hi)
+        self._phi = np.minimum(np.maximum(phi, lo), hi)
         ph = self.physics
         ph.set_rest_lengths(self.hardware_rest_lengths(self._phi))
         ph.step(self.n_substeps)
@@ -287,72 +286,83 @@ class UltraSpineEnv(gym.Env):
                 "max_tension": float("nan"),
             }
             return self._last_obs.copy(), 0.0, True, False, info
-        (e_rot, e_pos, torque), tensions = self._errors_and_torque()
-        terms = self._terms(a, e_rot, e_pos, torque)
+        m = self._measure()
+        terms = self._terms(a, m)
         reward = float(sum(terms.values()))
-        info = self._info(a, terms, at_limit=at_limit, tensions=tensions)
-        terminated = bool(info["overload"])
-        obs = self._observation()
+        info = self._info(terms, m, at_limit)
+        obs = self._observation(m)
         self._last_obs = obs
-        return obs, reward, terminated, False, info
+        return obs, reward, bool(info["overload"]), False, info
 
     # --- pieces ---
-    def _errors_and_torque(self):
+    def _measure(self) -> dict[str, Any]:
+        """Everything step needs from the physics, read once: tensions [N], torques [N m], tip errors."""
         tensions = self.physics.cable_tensions()
-        e_rot, e_pos, _, _ = self.tip_errors()
-        torque = self.actuation.spindle_torques(tensions, self._G_hw)
-        return (e_rot, e_pos, torque), tensions
-
-    def _terms(self, a: np.ndarray, e_rot: float, e_pos: float, torque: np.ndarray) -> dict[str, float]:
-        w = self.config.reward
-        over = np.maximum(np.abs(torque) - self.actuation.layout.motor.max_torque, 0.0)
-        success = e_rot < self.config.success_orientation and e_pos < self.config.success_position
+        R_tip, p_tip = self.physics.tip_pose()
+        e_rot, e_pos, rotvec, dpos = _pose_error(R_tip, p_tip, self._target_pose)
+        f_rot, f_pos, _, _ = _pose_error(R_tip, p_tip, self._family_pose)
         return {
-            "reward_orientation": -w.orientation * e_rot,
-            "reward_position": -w.position * e_pos,
-            "reward_effort": -w.effort * float(np.mean(a**2)),
-            "reward_torque": -w.torque * float(np.sum(over)),
-            "reward_success": w.success * float(success),
+            "tensions": tensions,
+            "torque": self.actuation.spindle_torques(tensions, self._G_hw),
+            "e_rot": e_rot,
+            "e_pos": e_pos,
+            "rotvec": rotvec,
+            "dpos": dpos,
+            "f_rot": f_rot,
+            "f_pos": f_pos,
         }
 
-    def _info(self, a, terms, at_limit=None, tensions=None) -> dict[str, Any]:
-        e_rot, e_pos, _, _ = self.tip_errors()
-        tensions = self.physics.cable_tensions() if tensions is None else tensions
-        torque = self.actuation.spindle_torques(tensions, self._G_hw)
+    def _terms(self, a: np.ndarray, m: dict[str, Any]) -> dict[str, float]:
+        w = self.config.reward
+        over = np.maximum(np.abs(m["torque"]) - self._max_torque, 0.0)
+        return {
+            "reward_orientation": -w.orientation * m["e_rot"],
+            "reward_position": -w.position * m["e_pos"],
+            "reward_effort": -w.effort * float(a @ a) / a.size,
+            "reward_torque": -w.torque * float(np.sum(over)),
+            "reward_success": w.success * float(self._success(m)),
+        }
+
+    def _success(self, m: dict[str, Any]) -> bool:
+        return bool(m["e_rot"] < self.config.success_orientation and m["e_pos"] < self.config.success_position)
+
+    def _info(self, terms: dict[str, float], m: dict[str, Any], at_limit: np.ndarray | None = None) -> dict:
+        max_tension = float(np.max(m["tensions"]))
         return {
             **terms,
-            "tip_orientation_error": e_rot,
-            "tip_position_error": e_pos,
-            "motor_torque": torque,
-            "is_success": bool(e_rot < self.config.success_orientation and e_pos < self.config.success_position),
+            "tip_orientation_error": m["e_rot"],
+            "tip_position_error": m["e_pos"],
+            "family_orientation_error": m["f_rot"],
+            "family_position_error": m["f_pos"],
+            "motor_torque": m["torque"],
+            "is_success": self._success(m),
             "diverged": False,
-            "overload": bool(np.max(tensions) > self.spine_cfg.tension_limit),
-            "max_tension": float(np.max(tensions)),
-            "family_orientation_error": self.tip_errors(self._family_pose)[0],
-            "family_position_error": self.tip_errors(self._family_pose)[1],
+            "overload": max_tension > self.spine_cfg.tension_limit,
+            "max_tension": max_tension,
             "spindle_angles": self._phi.copy(),
             "spindle_at_limit": np.zeros(4, bool) if at_limit is None else at_limit,
             "target": self._target.copy(),
         }
 
-    def _observation(self) -> np.ndarray:
+    def _observation(self, m: dict[str, Any]) -> np.ndarray:
         ph = self.physics
-        R, p = ph.vertebra_poses()
-        Rb, pb = R[0], p[0]
-        pos = (p[1:] - pb) @ Rb  # base frame
-        quat = ph.vertebra_quaternions()
-        quat *= np.where(quat[:, :1] < 0, -1.0, 1.0)
-        lin, ang = ph.vertebra_velocities()
-        per_vertebra = np.hstack([pos, quat, lin @ Rb, ang])
-        _, _, rotvec, dpos = self.tip_errors()
-        parts = [per_vertebra.ravel(), self._phi, self._target, rotvec, dpos]
+        qpos, qvel = ph.free_joint_state()  # (n-1, 7), (n-1, 6)
+        out = self._obs_buffer
+        per = out[: self._n_move * 13].reshape(self._n_move, 13)
+        per[:, 0:3] = qpos[:, :3] - ph.base_pos  # the base is upright at the origin (checked at init)
+        per[:, 3:7] = qpos[:, 3:] * np.where(qpos[:, 3:4] < 0, -1.0, 1.0)
+        per[:, 7:13] = qvel
+        k = self._n_move * 13
+        out[k : k + 4] = self._phi
+        out[k + 4 : k + 7] = self._target
+        out[k + 7 : k + 10] = m["rotvec"]
+        out[k + 10 : k + 13] = m["dpos"]
         if self.config.observe_tensions:
-            parts.append(ph.cable_tensions())
-        obs = np.concatenate(parts)
+            out[k + 13 :] = m["tensions"]
         noise = self.config.randomization.observation_noise
         if noise:
-            obs = obs + self.np_random.normal(0.0, noise, obs.shape)
-        return obs.astype(np.float32)
+            return (out + self.np_random.normal(0.0, noise, out.shape)).astype(np.float32)
+        return out.astype(np.float32)
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -381,3 +391,16 @@ class UltraSpineEnv(gym.Env):
     def target(self) -> np.ndarray:
         """The episode's target (theta_x, theta_y, psi) [rad per gap]."""
         return self._target.copy()
+
+
+def _pose_error(R_tip: np.ndarray, p_tip: np.ndarray, reference: tuple[np.ndarray, np.ndarray]):
+    """Tip errors against the top vertebra of `reference` poses: (angle [rad], distance [m],
+    rotation vector tip -> reference in the base frame [rad], position difference [m]).
+
+    The rotation vector of R_tip^T R_ref, expressed in the base frame, equals that of
+    R_ref R_tip^T (the error rotation taken in the base frame), which is what is computed here.
+    """
+    E = reference[0][-1] @ R_tip.T
+    rotvec = log_map(E)
+    dpos = reference[1][-1] - p_tip
+    return math.sqrt(rotvec @ rotvec), math.sqrt(dpos @ dpos), rotvec, dpos

@@ -119,6 +119,16 @@ class SpinePhysics:
         p[1:] = q[:, :3]
         return R, p
 
+    def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
+        """Rotation (3, 3) and centroid (3,) [m] of the top vertebra, world frame (as of the last
+        forward pass)."""
+        b = self.body_ids[-1]
+        return self.data.xmat[b].reshape(3, 3).copy(), self.data.xpos[b].copy()
+
+    def free_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """Free-joint positions (n-1, 7) [m, quaternion] and velocities (n-1, 6) [m/s world, rad/s body]."""
+        return self.data.qpos[self._qpos_idx].reshape(-1, 7), self.data.qvel[self._qvel_idx].reshape(-1, 6)
+
     def vertebra_quaternions(self) -> np.ndarray:
         """Unit quaternions (w, x, y, z) of the moving vertebrae, (n-1, 4)."""
         return self.data.qpos[self._qpos_idx].reshape(-1, 7)[:, 3:].copy()

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 
@@ -61,9 +63,10 @@ def exp_map(r: np.ndarray) -> np.ndarray:
 
 def log_map(R: np.ndarray) -> np.ndarray:
     """Rotation vector of a rotation matrix (3, 3) -> (3,) [rad]."""
-    cos = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    angle = np.arccos(cos)
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = R.tolist()
+    cos = min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) / 2.0))
+    angle = math.acos(cos)
+    w = np.array([r21 - r12, r02 - r20, r10 - r01])
     if angle < 1e-7:
         return 0.5 * w
     if np.pi - angle < 1e-6:
@@ -72,7 +75,7 @@ def log_map(R: np.ndarray) -> np.ndarray:
         i = int(np.argmax(np.diag(M)))
         axis = M[:, i] / np.sqrt(M[i, i])
         return axis * angle
-    return w * (angle / (2.0 * np.sin(angle)))
+    return w * (angle / (2.0 * math.sin(angle)))
 
 
 def geodesic_angle(Ra: np.ndarray, Rb: np.ndarray) -> float:
