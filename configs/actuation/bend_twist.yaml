@@ -4,7 +4,7 @@ name: bend_twist
 drum_radius: 0.01116      # [m]
 motor:
   max_torque: 2.586       # [N m]
-  max_speed: 4.0          # [rad/s]
+  max_speed: 1.0          # [rad/s] (see columns.yaml)
 spindles:
   - name: bend_x          # winds column A (+x side), unwinds column B: tips the spine toward +x
     travel: [-1.5, 1.5]

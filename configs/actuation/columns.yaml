@@ -6,7 +6,8 @@ name: columns
 drum_radius: 0.01116      # [m] smallest drum radius X (paper Eq. 12)
 motor:
   max_torque: 2.586       # [N m] Maxon EC16 30 W + 157:1 at half current (paper §5.4)
-  max_speed: 4.0          # [rad/s] spindle speed at action 1 (the motor's no-load limit is ~24 rad/s)
+  max_speed: 1.0          # [rad/s] spindle speed at action 1: slow enough to leave little sway (the spine's
+                          # sway mode is 1.9 Hz with 5 % damping); the motor could do ~24 rad/s
 spindles:
   - name: column_A
     travel: [-1.5, 1.5]   # [rad]

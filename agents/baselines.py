@@ -1,0 +1,186 @@
+"""Model-based baselines with the `predict(obs)` interface of an SB3 model.
+
+Both read only what a controller on the hardware has: the observation (target, spindle angles, the
+measured tip pose error). They assume the *nominal* gear ratios, springs and masses.
+
+- `IKOpenLoop` (``ik_open_loop``): target -> exact inverse statics -> least-squares spindle angles
+  -> drive the spindles there at full speed and hold. No feedback: the paper's design.
+- `IKFeedback` (``ik_feedback``): the same, plus an integral correction of the measured tip pose
+  error through the tip-pose Jacobian with respect to the spindle angles (forward statics).
+- `ZeroController` (``zero``): holds the spindles still.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from ultra_spine_env.env import UltraSpineEnv
+from ultra_spine_env.env_config import EnvConfig
+
+#: Metres of tip position error weighed like one radian of orientation error in the feedback law
+#: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
+POSITION_WEIGHT = 4.0
+
+
+class ObsLayout:
+    """Slices of the observation vector (see `UltraSpineEnv`'s docstring)."""
+
+    def __init__(self, n_vertebrae: int):
+        k = 13 * (n_vertebrae - 1)
+        self.spindles = slice(k, k + 4)
+        self.target = slice(k + 4, k + 7)
+        self.rotvec = slice(k + 7, k + 10)
+        self.dpos = slice(k + 10, k + 13)
+
+
+class _Baseline:
+    """Shared machinery: a private nominal env for the statics, and batched `predict`."""
+
+    name = "baseline"
+
+    def __init__(self, config: EnvConfig):
+        self.model_env = UltraSpineEnv(config)  # nominal hardware: never stepped, used for statics
+        self.layout = ObsLayout(self.model_env.spine_cfg.n_vertebrae)
+        self.max_step = self.model_env.actuation.layout.motor.max_speed * self.model_env.dt  # [rad] per step
+        self._phi_cache: dict[tuple, np.ndarray] = {}
+        self._state: dict[int, Any] = {}
+
+    @classmethod
+    def from_env(cls, env) -> _Baseline:
+        """A baseline for the same config as `env` (a gym env, possibly wrapped)."""
+        return cls(env.unwrapped.config)
+
+    def target_angles(self, target: np.ndarray) -> np.ndarray:
+        """Nominal spindle angles [rad] for a target (theta_x, theta_y, psi) [rad per gap]."""
+        key = tuple(np.round(np.asarray(target, dtype=float), 9))
+        phi = self._phi_cache.get(key)
+        if phi is None:
+            phi, _ = self.model_env.reachable_pose(np.asarray(key))
+            self._phi_cache[key] = phi
+        return phi
+
+    def reset(self) -> None:
+        """Forget every episode's internal state."""
+        self._state.clear()
+
+    def _drive(self, phi_cmd: np.ndarray, phi: np.ndarray) -> np.ndarray:
+        """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates."""
+        return np.clip((phi_cmd - phi) / self.max_step, -1.0, 1.0).astype(np.float32)
+
+    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+        raise NotImplementedError
+
+    def predict(
+        self,
+        observation: np.ndarray,
+        state: Any = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = True,
+    ) -> tuple[np.ndarray, None]:
+        """SB3-style predict for one observation (d,) or a batch (n, d)."""
+        obs = np.asarray(observation, dtype=np.float64)
+        single = obs.ndim == 1
+        batch = obs[None] if single else obs
+        if episode_start is not None:
+            for i, start in enumerate(np.atleast_1d(episode_start)):
+                if start:
+                    self._state.pop(i, None)
+        actions = np.stack([self.act(o, i) for i, o in enumerate(batch)])
+        return (actions[0] if single else actions), None
+
+
+class ZeroController(_Baseline):
+    """Holds the spindles where they are."""
+
+    name = "zero"
+
+    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+        return np.zeros(4, np.float32)
+
+
+class IKOpenLoop(_Baseline):
+    """Exact IK -> least-squares spindle angles -> full speed there and hold (no feedback)."""
+
+    name = "ik_open_loop"
+
+    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+        L = self.layout
+        return self._drive(self.target_angles(obs[L.target]), obs[L.spindles])
+
+
+class IKFeedback(_Baseline):
+    """`IKOpenLoop` plus an integral correction of the tip pose error through the tip Jacobian.
+
+    The correction c [rad] integrates J+ W e: e = (rotation vector [rad], POSITION_WEIGHT * position
+    [m]) of the measured tip error, J the Jacobian of W (tip pose) with respect to the spindle
+    angles at the target angles (central differences of forward statics, nominal hardware), and
+    the spindles are driven to phi_target + c. `gain` [1/s] sets how fast the error is integrated;
+    the error is low-pass filtered over `filter_s` [s] first, since the spine sways slowly, and
+    only integrated once the spindles have reached their command (anti-windup).
+    """
+
+    name = "ik_feedback"
+
+    def __init__(self, config: EnvConfig, gain: float = 0.3, filter_s: float = 0.5, limit: float = 0.3):
+        super().__init__(config)
+        self.gain = gain
+        self.alpha = min(1.0, self.model_env.dt / filter_s)
+        self.limit = limit  # [rad] largest correction
+        self._jac_cache: dict[tuple, np.ndarray] = {}
+
+    def pinv_jacobian(self, target: np.ndarray) -> np.ndarray:
+        """Pseudo-inverse (4, 6) of the weighted tip-pose Jacobian at the target's spindle angles."""
+        key = tuple(np.round(np.asarray(target, dtype=float), 9))
+        cached = self._jac_cache.get(key)
+        if cached is not None:
+            return cached
+        env = self.model_env
+        phi0 = self.target_angles(target)
+        _, (R0, p0) = env.reachable_pose(np.asarray(key))
+        h = 1e-4
+        J = np.zeros((6, 4))
+        for s in range(4):
+            cols = []
+            for sign in (1.0, -1.0):
+                phi = phi0.copy()
+                phi[s] += sign * h
+                R, p, _ = env.forward.solve(env.actuation.rest_lengths(phi), init=(R0, p0))
+                from ultra_spine_env.rotations import log_map
+
+                rot = R0[-1] @ log_map(R0[-1].T @ R[-1])
+                cols.append(np.concatenate([rot, POSITION_WEIGHT * (p[-1] - p0[-1])]))
+            J[:, s] = (cols[0] - cols[1]) / (2 * h)
+        pinv = np.linalg.pinv(J, rcond=1e-3)
+        self._jac_cache[key] = pinv
+        return pinv
+
+    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+        L = self.layout
+        target = obs[L.target]
+        e = np.concatenate([obs[L.rotvec], POSITION_WEIGHT * obs[L.dpos]])
+        phi = obs[L.spindles]
+        filtered, correction = self._state.get(index, (e, np.zeros(4)))
+        filtered = filtered + self.alpha * (e - filtered)
+        command = self.target_angles(target) + correction
+        # Anti-windup: integrate only once the spindles have arrived where they were sent; while
+        # they travel, the error says nothing about the gear ratios.
+        if np.max(np.abs(command - phi)) < self.max_step:
+            correction = correction + self.gain * self.model_env.dt * (self.pinv_jacobian(target) @ filtered)
+            correction = np.clip(correction, -self.limit, self.limit)
+        self._state[index] = (filtered, correction)
+        travel = self.model_env.actuation.travel
+        return self._drive(np.clip(self.target_angles(target) + correction, travel[:, 0], travel[:, 1]), phi)
+
+
+BASELINES = {"ik_open_loop": IKOpenLoop, "ik_feedback": IKFeedback, "zero": ZeroController}
+
+
+def make_baseline(name: str, env) -> _Baseline:
+    """The baseline called `name` for the config of `env`."""
+    try:
+        cls = BASELINES[name]
+    except KeyError:
+        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(BASELINES)}") from None
+    return cls.from_env(env)

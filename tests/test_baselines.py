@@ -1,0 +1,52 @@
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ultra_spine_env  # noqa: F401
+from agents.baselines import BASELINES, IKOpenLoop, make_baseline
+from agents.evaluation import evaluate, run_episode
+
+IDS = list(ultra_spine_env.ENV_IDS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+@pytest.mark.parametrize("name", sorted(BASELINES))
+def test_predict_has_the_sb3_interface(env_id, name):
+    env = gym.make(env_id)
+    obs, _ = env.reset(seed=0)
+    ctrl = make_baseline(name, env)
+    action, state = ctrl.predict(obs)
+    assert action.shape == (4,) and action.dtype == np.float32 and state is None
+    assert env.action_space.contains(action)
+    batch, _ = ctrl.predict(np.stack([obs, obs]), episode_start=np.array([True, True]))
+    assert batch.shape == (2, 4)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_open_loop_reaches_the_target_on_nominal_hardware(env_id):
+    env = gym.make(env_id)
+    result = run_episode(env, make_baseline("ik_open_loop", env), seed=5)
+    assert result.success and result.orientation_error < 0.02 and result.position_error < 0.005
+
+
+def test_open_loop_misses_with_gear_ratio_error_and_feedback_corrects():
+    kwargs = {"randomization": {"gear_ratio_error": 0.15}}
+    env = gym.make("UltraSpine/Bend-v0", **kwargs)
+    open_loop, _ = evaluate(make_baseline("ik_open_loop", env), "UltraSpine/Bend-v0", 8, env_kwargs=kwargs)
+    feedback, _ = evaluate(make_baseline("ik_feedback", env), "UltraSpine/Bend-v0", 8, env_kwargs=kwargs)
+    assert open_loop["success_rate"] < 0.9
+    assert feedback["orientation_error_rad"]["median"] < open_loop["orientation_error_rad"]["median"]
+
+
+def test_open_loop_target_angles_come_from_the_exact_ik_fit():
+    env = gym.make("UltraSpine/Bend-v0")
+    ctrl = IKOpenLoop.from_env(env)
+    u = env.unwrapped
+    target = np.array([0.1, -0.05, 0.0])
+    sol = u.inverse.solve(*target)
+    np.testing.assert_allclose(ctrl.target_angles(target), u.actuation.fit_angles(sol.rest_lengths))
+
+
+def test_unknown_controller():
+    with pytest.raises(ValueError, match="unknown controller"):
+        make_baseline("pid", gym.make("UltraSpine/Bend-v0"))
