@@ -1,0 +1,427 @@
+"""Training with Stable-Baselines3: configs, run folders, checkpoints, resume, final evaluation.
+
+`python train.py` (the thin script at the repository root) calls `main`. A run folder holds:
+config.yml (the resolved config), command.txt, model.zip, vecnormalize.pkl, checkpoints/, tb/
+(TensorBoard), monitor/, eval/ (EvalCallback's evaluations.npz), status.json and evaluation.json
+(the final paired evaluation against both baselines).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import inspect
+import json
+import shlex
+import sys
+import time
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+import ultra_spine_env
+from ultra_spine_env.config import CONFIG_DIR, from_mapping, load_yaml, spec
+from ultra_spine_env.env_config import load_env_config
+from ultra_spine_env.errors import CheckpointError, ConfigError
+
+DEFAULT_CONFIG = CONFIG_DIR / "train" / "sac_bend.yaml"
+ALGOS = ("sac", "ppo", "td3")
+
+#: Ranges of the hyperparameters we check before SB3 sees them: (low, high, low exclusive).
+_HYPER_RANGES = {
+    "learning_rate": (0.0, 1.0, True),
+    "buffer_size": (1, 1e8, False),
+    "batch_size": (1, 1e6, False),
+    "gamma": (0.0, 1.0, True),
+    "tau": (0.0, 1.0, True),
+    "train_freq": (1, 1e6, False),
+    "gradient_steps": (-1, 1e6, False),
+    "learning_starts": (0, 1e9, False),
+    "n_steps": (1, 1e7, False),
+    "n_epochs": (1, 1e4, False),
+    "gae_lambda": (0.0, 1.0, False),
+    "clip_range": (0.0, 10.0, True),
+    "ent_coef": (0.0, 10.0, False),
+    "vf_coef": (0.0, 10.0, False),
+    "max_grad_norm": (0.0, 1e6, True),
+    "policy_delay": (1, 1000, False),
+    "target_policy_noise": (0.0, 10.0, False),
+    "target_noise_clip": (0.0, 10.0, False),
+}
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """One training run, as in a configs/train/*.yaml file (keyed by env id)."""
+
+    env_id: str = spec("registered env id")
+    algo: str = spec("algorithm", choices=ALGOS)
+    policy: str = spec("SB3 policy class name", choices=("MlpPolicy",))
+    n_timesteps: int = spec("total env steps", lo=1, hi=1e9)
+    n_envs: int = spec("parallel envs", lo=1, hi=64)
+    vec_env: str = spec("vectorised env kind", choices=("dummy", "subproc"))
+    normalize: bool = spec("normalise observations with VecNormalize (saved with the model)")
+    env_kwargs: dict = spec("keyword overrides of the env config (validated by the env)", default={})
+    policy_kwargs: dict = spec("policy keyword arguments, e.g. net_arch", default={})
+    hyperparams: dict = spec("algorithm keyword arguments", default={})
+    action_noise_std: float = spec("Gaussian action noise std (TD3)", lo=0.0, hi=1.0, default=0.0)
+    eval_freq: int = spec("env steps between evaluations", lo=1, hi=1e9, default=10000)
+    eval_episodes: int = spec("episodes per evaluation", lo=1, hi=10000, default=10)
+    checkpoint_freq: int = spec("env steps between checkpoints", lo=1, hi=1e9, default=10000)
+    final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000,
+                                    default=50)
+    seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
+    torch_threads: int = spec("torch threads", lo=1, hi=64, default=1)
+
+    def validate(self) -> None:
+        if self.env_id not in ultra_spine_env.ENV_IDS:
+            raise ConfigError(f"unknown env id {self.env_id!r}; expected one of {list(ultra_spine_env.ENV_IDS)}")
+        allowed = set(inspect.signature(_algo_class(self.algo).__init__).parameters) - {
+            "self", "policy", "env", "seed", "policy_kwargs", "tensorboard_log", "verbose", "device",
+            "action_noise", "_init_setup_model",
+        }
+        for key, value in self.hyperparams.items():
+            if key not in allowed:
+                raise ConfigError(f"unknown {self.algo} hyperparameter {key!r}; expected one of {sorted(allowed)}",
+                                  key=f"hyperparams.{key}")
+            if key in _HYPER_RANGES:
+                lo, hi, lo_open = _HYPER_RANGES[key]
+                ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+                ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
+                if not ok:
+                    left = "(" if lo_open else "["
+                    raise ConfigError(f"value {value!r} is out of range, expected a number in {left}{lo}, {hi}]",
+                                      key=f"hyperparams.{key}")
+        net_arch = self.policy_kwargs.get("net_arch")
+        if net_arch is not None and (
+            not isinstance(net_arch, list) or not all(isinstance(n, int) and 0 < n <= 4096 for n in net_arch)
+        ):
+            raise ConfigError(f"net_arch must be a list of layer sizes (1..4096), got {net_arch!r}",
+                              key="policy_kwargs.net_arch")
+        unknown = set(self.policy_kwargs) - {"net_arch"}
+        if unknown:
+            raise ConfigError(f"unsupported policy_kwargs {sorted(unknown)}; supported: ['net_arch']",
+                              key="policy_kwargs")
+        load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+
+    def to_file_dict(self) -> dict:
+        """The YAML form: `{env_id: {...}}`."""
+        body = dataclasses.asdict(self)
+        env_id = body.pop("env_id")
+        return {env_id: body}
+
+
+def _algo_class(algo: str):
+    from stable_baselines3 import PPO, SAC, TD3
+
+    return {"sac": SAC, "ppo": PPO, "td3": TD3}[algo]
+
+
+def _set_dotted(data: dict, dotted: str, value: Any, source: str) -> None:
+    keys = dotted.split(".")
+    node = data
+    for k in keys[:-1]:
+        child = node.get(k)
+        if child is None:
+            child = node[k] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(f"--set {dotted}: '{k}' is not a mapping", source=source, key=dotted)
+        node = child
+    node[keys[-1]] = value
+
+
+def parse_overrides(pairs: Sequence[str]) -> list[tuple[str, Any]]:
+    """`key=value` strings (values in YAML) -> [(dotted key, value)]."""
+    out = []
+    for pair in pairs:
+        if "=" not in pair:
+            raise ConfigError(f"--set expects key=value, got {pair!r}", key=pair)
+        key, raw = pair.split("=", 1)
+        try:
+            value = yaml.safe_load(raw)
+        except yaml.YAMLError as err:
+            raise ConfigError(f"--set {key}: value {raw!r} is not valid YAML: {err}", key=key) from None
+        out.append((key.strip(), value))
+    return out
+
+
+def load_train_config(path: str | Path = DEFAULT_CONFIG, overrides: Sequence[tuple[str, Any]] = (),
+                      **fields: Any) -> TrainConfig:
+    """Load a training config file (`{env_id: {...}}`), apply dotted overrides and field values."""
+    path = Path(path)
+    data = load_yaml(path)
+    if not isinstance(data, Mapping) or len(data) != 1:
+        raise ConfigError("a training config holds exactly one env id as its top-level key", source=str(path))
+    (env_id, body), = data.items()
+    if not isinstance(body, Mapping):
+        raise ConfigError(f"the settings under {env_id!r} must be a mapping", source=str(path), key=str(env_id))
+    body = copy.deepcopy(dict(body))
+    for key, value in overrides:
+        _set_dotted(body, key, value, str(path))
+    body.update({k: v for k, v in fields.items() if v is not None})
+    body["env_id"] = env_id
+    return from_mapping(TrainConfig, body, source=path)
+
+
+# --- building ---
+def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | None = None, subproc: bool = False):
+    """The vectorised training env (Monitor-wrapped, seeded seed, seed+1, ...)."""
+    from stable_baselines3.common.env_util import make_vec_env as sb3_make_vec_env
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    vec_cls = SubprocVecEnv if (subproc and n_envs > 1) else DummyVecEnv
+    kwargs = {"start_method": "fork"} if vec_cls is SubprocVecEnv else None
+    return sb3_make_vec_env(
+        cfg.env_id,
+        n_envs=n_envs,
+        seed=seed,
+        env_kwargs=dict(cfg.env_kwargs),
+        monitor_dir=None if monitor_dir is None else str(monitor_dir),
+        vec_env_cls=vec_cls,
+        vec_env_kwargs=kwargs,
+        monitor_kwargs={"info_keywords": ("is_success",)},
+    )
+
+
+def build_model(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
+                run_dir: str | Path | None = None):
+    """The SB3 model and its (normalised) vectorised env for `cfg`. Returns (model, vec_env)."""
+    import torch
+    from stable_baselines3.common.noise import NormalActionNoise
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    torch.set_num_threads(cfg.torch_threads)
+    n_envs = n_envs or cfg.n_envs
+    seed = cfg.seed if seed is None else seed
+    run_dir = None if run_dir is None else Path(run_dir)
+    venv = make_vec_env(cfg, n_envs, seed, None if run_dir is None else run_dir / "monitor", cfg.vec_env == "subproc")
+    if cfg.normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=False, clip_obs=10.0)
+    kwargs = dict(cfg.hyperparams)
+    if cfg.action_noise_std > 0:
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(4), cfg.action_noise_std * np.ones(4))
+    policy_kwargs = dict(cfg.policy_kwargs)
+    model = _algo_class(cfg.algo)(
+        cfg.policy,
+        venv,
+        seed=seed,
+        verbose=0,
+        device="cpu",
+        policy_kwargs=policy_kwargs or None,
+        tensorboard_log=None if run_dir is None else str(run_dir / "tb"),
+        **kwargs,
+    )
+    return model, venv
+
+
+# --- checkpoints ---
+def checkpoints(run_dir: Path) -> list[tuple[int, Path]]:
+    """The run's checkpoint zips, oldest first, as (timesteps, path)."""
+    out = []
+    for p in (run_dir / "checkpoints").glob("model_*_steps.zip"):
+        try:
+            out.append((int(p.stem.split("_")[1]), p))
+        except (IndexError, ValueError):
+            continue
+    return sorted(out)
+
+
+def _checkpoint_sidecars(zip_path: Path) -> tuple[Path, Path]:
+    steps = zip_path.stem.split("_")[1]
+    folder = zip_path.parent
+    return folder / f"model_vecnormalize_{steps}_steps.pkl", folder / f"model_replay_buffer_{steps}_steps.pkl"
+
+
+def load_checkpoint(cfg: TrainConfig, run_dir: Path, n_envs: int):
+    """The newest readable checkpoint of `run_dir` as (model, venv, timesteps).
+
+    A truncated or corrupt newest checkpoint is reported and the previous one is used.
+
+    Raises:
+        CheckpointError: no checkpoint, or none of them readable.
+    """
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    found = checkpoints(run_dir)
+    if not found:
+        raise CheckpointError(f"no checkpoint to resume from in {run_dir / 'checkpoints'} (model_<steps>_steps.zip)")
+    problems = []
+    for steps, path in reversed(found):
+        vecnorm, replay = _checkpoint_sidecars(path)
+        try:
+            venv = make_vec_env(cfg, n_envs, cfg.seed + steps, run_dir / "monitor", cfg.vec_env == "subproc")
+            if cfg.normalize:
+                if not vecnorm.is_file():
+                    raise CheckpointError(f"normalisation stats {vecnorm.name} are missing")
+                venv = VecNormalize.load(str(vecnorm), venv)
+            model = _algo_class(cfg.algo).load(path, env=venv, device="cpu",
+                                               tensorboard_log=str(run_dir / "tb"))
+            if replay.is_file() and hasattr(model, "load_replay_buffer"):
+                model.load_replay_buffer(replay)
+            if problems:
+                print(f"resume: using checkpoint {path.name} ({steps} steps); skipped: {'; '.join(problems)}",
+                      file=sys.stderr)
+            return model, venv, model.num_timesteps
+        except Exception as err:  # noqa: BLE001 - any unreadable file: report it, try the previous one
+            problems.append(f"{path.name}: {type(err).__name__}: {str(err)[:200]}")
+    raise CheckpointError(f"no readable checkpoint in {run_dir / 'checkpoints'}: {'; '.join(problems)}")
+
+
+# --- running ---
+def _write_status(run_dir: Path, status: str, model=None, **extra: Any) -> None:
+    data = {"status": status, "timesteps": None if model is None else int(model.num_timesteps),
+            "time": time.strftime("%Y-%m-%d %H:%M:%S"), **extra}
+    (run_dir / "status.json").write_text(json.dumps(data, indent=2))
+
+
+def _save_all(model, run_dir: Path, tag: str | None = None) -> None:
+    """model.zip + vecnormalize.pkl in the run folder, and (with `tag`) a checkpoint for --resume."""
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    model.save(run_dir / "model.zip")
+    venv = model.get_env()
+    if isinstance(venv, VecNormalize):
+        venv.save(str(run_dir / "vecnormalize.pkl"))
+    if tag is not None:
+        ck = run_dir / "checkpoints"
+        ck.mkdir(exist_ok=True)
+        steps = model.num_timesteps
+        model.save(ck / f"model_{steps}_steps.zip")
+        if isinstance(venv, VecNormalize):
+            venv.save(str(ck / f"model_vecnormalize_{steps}_steps.pkl"))
+        if hasattr(model, "save_replay_buffer"):
+            model.save_replay_buffer(ck / f"model_replay_buffer_{steps}_steps.pkl")
+
+
+def final_evaluation(cfg: TrainConfig, run_dir: Path, episodes: int) -> dict:
+    """The trained policy and both baselines on the same `episodes` held-out targets."""
+    import gymnasium as gym
+    from tqdm import tqdm
+
+    from agents.baselines import make_baseline
+    from agents.evaluation import evaluate, load_policy
+
+    env = gym.make(cfg.env_id, **cfg.env_kwargs)
+    controllers = {
+        "policy": load_policy(run_dir / "model.zip"),
+        "ik_open_loop": make_baseline("ik_open_loop", env),
+        "ik_feedback": make_baseline("ik_feedback", env),
+    }
+    results = {}
+    with tqdm(total=episodes * len(controllers), desc="final evaluation", unit="episode") as bar:
+        for name, ctrl in controllers.items():
+            results[name], _ = evaluate(ctrl, cfg.env_id, episodes, env_kwargs=cfg.env_kwargs, progress=bar.update)
+    out = {"env_id": cfg.env_id, "env_kwargs": cfg.env_kwargs, "episodes": episodes, "controllers": results}
+    (run_dir / "evaluation.json").write_text(json.dumps(out, indent=2))
+    return out
+
+
+def print_table(evaluation: dict) -> None:
+    """Success rate and final errors per controller."""
+    print(f"{'controller':<14}{'success':>9}{'rot mean [rad]':>16}{'rot p95':>10}{'pos mean [mm]':>15}{'pos p95':>10}")
+    for name, s in evaluation["controllers"].items():
+        rot, pos = s["orientation_error_rad"], s["position_error_m"]
+        print(f"{name:<14}{s['success_rate']:>9.2f}{rot['mean']:>16.4f}{rot['p95']:>10.4f}"
+              f"{pos['mean'] * 1e3:>15.2f}{pos['p95'] * 1e3:>10.2f}")
+
+
+def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | None = None) -> dict | None:
+    """Train `cfg` into `run_dir` (continuing its newest checkpoint with `resume`)."""
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from agents.evaluation import EVAL_SEED
+
+    run_dir.mkdir(parents=True, exist_ok=True)
+    if command is not None:
+        with (run_dir / "command.txt").open("a") as fh:
+            fh.write(command + "\n")
+    if resume:
+        model, venv, done = load_checkpoint(cfg, run_dir, cfg.n_envs)
+        print(f"resuming {run_dir} at {done} steps")
+    else:
+        (run_dir / "config.yml").write_text(yaml.safe_dump(cfg.to_file_dict(), sort_keys=False))
+        model, venv = build_model(cfg, run_dir=run_dir)
+        done = 0
+    remaining = cfg.n_timesteps - done
+    per_env = max(cfg.checkpoint_freq // cfg.n_envs, 1)
+    eval_env = make_vec_env(cfg, 1, EVAL_SEED - 10_000)  # validation targets, apart from the test seeds
+    if cfg.normalize:
+        eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, clip_obs=10.0, training=False)
+    callbacks = CallbackList([
+        CheckpointCallback(per_env, str(run_dir / "checkpoints"), name_prefix="model",
+                           save_replay_buffer=hasattr(model, "replay_buffer"), save_vecnormalize=cfg.normalize),
+        EvalCallback(eval_env, n_eval_episodes=cfg.eval_episodes, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+                     log_path=str(run_dir / "eval"), best_model_save_path=str(run_dir / "best"), verbose=0),
+    ])
+    _write_status(run_dir, "running", model)
+    try:
+        if remaining > 0:
+            model.learn(remaining, callback=callbacks, progress_bar=True, reset_num_timesteps=not resume,
+                        tb_log_name="run")
+    except KeyboardInterrupt:
+        _save_all(model, run_dir, tag="interrupted")
+        _write_status(run_dir, "interrupted", model)
+        print(f"\ninterrupted: saved the model at {model.num_timesteps} steps to {run_dir} "
+              f"(continue with --resume {run_dir})", file=sys.stderr)
+        raise
+    except BaseException:
+        _write_status(run_dir, "failed", model)
+        raise
+    finally:
+        venv.close()
+        eval_env.close()
+    _save_all(model, run_dir, tag="final")
+    _write_status(run_dir, "finished", model)
+    if cfg.final_eval_episodes:
+        evaluation = final_evaluation(cfg, run_dir, cfg.final_eval_episodes)
+        print_table(evaluation)
+        return evaluation
+    return None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="train.py", description="Train a controller for the ULTRA Spine with SB3.")
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="configs/train/<name>.yaml (default: sac_bend)")
+    p.add_argument("--total-timesteps", type=int, default=None, help="override n_timesteps")
+    p.add_argument("--seed", type=int, default=None)
+    p.add_argument("--n-envs", type=int, default=None)
+    p.add_argument("--run-dir", default=None, help="run folder (default: runs/<config>_s<seed>_<time>)")
+    p.add_argument("--resume", default=None, metavar="RUN", help="continue the run folder RUN from its last checkpoint")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key (dotted, YAML value), e.g. hyperparams.learning_rate=1e-3")
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of train.py."""
+    args = build_parser().parse_args(argv)
+    command = " ".join(shlex.quote(a) for a in (sys.argv if argv is None else ["train.py", *argv]))
+    warnings.filterwarnings("ignore", message=".*rich is experimental.*")
+    try:
+        overrides = parse_overrides(args.set)
+        fields = {"n_timesteps": args.total_timesteps, "seed": args.seed, "n_envs": args.n_envs}
+        if args.resume:
+            run_dir = Path(args.resume)
+            if not (run_dir / "config.yml").is_file():
+                raise CheckpointError(f"--resume {run_dir}: not a run folder (no config.yml)")
+            cfg = load_train_config(run_dir / "config.yml", overrides, **fields)
+            train(cfg, run_dir, resume=True, command=command)
+        else:
+            cfg = load_train_config(args.config, overrides, **fields)
+            run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / (
+                f"{Path(args.config).stem}_s{cfg.seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+            train(cfg, run_dir, command=command)
+    except (ConfigError, CheckpointError) as err:
+        print(f"train.py: {type(err).__name__}: {err}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    print(f"run folder: {run_dir}")
+    return 0

@@ -1,0 +1,154 @@
+"""Training smoke tests: every algorithm config for a few hundred steps, resume, Ctrl-C, bad configs."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+import yaml
+
+from agents.train import checkpoints, load_train_config, main
+from ultra_spine_env.config import CONFIG_DIR
+from ultra_spine_env.errors import CheckpointError, ConfigError
+
+REPO = Path(__file__).resolve().parent.parent
+CONFIGS = sorted((CONFIG_DIR / "train").glob("*.yaml"))
+FAST = [
+    "--set", "policy_kwargs.net_arch=[16,16]",
+    "--set", "eval_freq=200",
+    "--set", "eval_episodes=1",
+    "--set", "checkpoint_freq=100",
+    "--set", "n_envs=1",
+    "--set", "vec_env=dummy",
+]
+
+
+def _fast_hyper(config: Path) -> list[str]:
+    algo = next(iter(yaml.safe_load(config.read_text()).values()))["algo"]
+    if algo == "ppo":
+        return ["--set", "hyperparams.n_steps=64", "--set", "hyperparams.batch_size=32", "--set",
+                "hyperparams.n_epochs=1"]
+    return ["--set", "hyperparams.learning_starts=50", "--set", "hyperparams.batch_size=32", "--set",
+            "hyperparams.buffer_size=2000"]
+
+
+@pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
+def test_every_training_config_runs_a_few_hundred_steps(tmp_path, config):
+    run = tmp_path / "run"
+    rc = main(["--config", str(config), "--total-timesteps", "256", "--run-dir", str(run),
+               "--set", "final_eval_episodes=0", *FAST, *_fast_hyper(config)])
+    assert rc == 0
+    for name in ("config.yml", "command.txt", "model.zip", "status.json"):
+        assert (run / name).is_file(), name
+    assert (run / "vecnormalize.pkl").is_file()
+    assert json.loads((run / "status.json").read_text())["status"] == "finished"
+    assert checkpoints(run)
+    assert any((run / "tb").rglob("events.out.tfevents*"))
+    resolved = yaml.safe_load((run / "config.yml").read_text())
+    assert next(iter(resolved.values()))["n_timesteps"] == 256
+
+
+def test_final_evaluation_against_both_baselines(tmp_path):
+    config = CONFIG_DIR / "train" / "sac_bend.yaml"
+    run = tmp_path / "run"
+    assert main(["--config", str(config), "--total-timesteps", "120", "--run-dir", str(run),
+                 "--set", "final_eval_episodes=1", *FAST, *_fast_hyper(config)]) == 0
+    evaluation = json.loads((run / "evaluation.json").read_text())
+    assert set(evaluation["controllers"]) == {"policy", "ik_open_loop", "ik_feedback"}
+    assert 0.0 <= evaluation["controllers"]["policy"]["success_rate"] <= 1.0
+
+
+def test_resume_keeps_the_step_count(tmp_path):
+    config = CONFIG_DIR / "train" / "sac_bend.yaml"
+    run = tmp_path / "run"
+    args = ["--config", str(config), "--run-dir", str(run), "--set", "final_eval_episodes=0", *FAST,
+            *_fast_hyper(config)]
+    assert main([*args, "--total-timesteps", "200"]) == 0
+    assert main(["--resume", str(run), "--total-timesteps", "400"]) == 0
+    from stable_baselines3 import SAC
+
+    assert SAC.load(run / "model.zip").num_timesteps == 400
+    assert (run / "command.txt").read_text().count("\n") == 2
+
+
+def test_resume_errors(tmp_path):
+    assert main(["--resume", str(tmp_path / "nowhere")]) == 2
+    config = CONFIG_DIR / "train" / "sac_bend.yaml"
+    run = tmp_path / "run"
+    assert main(["--config", str(config), "--run-dir", str(run), "--total-timesteps", "100", "--set",
+                 "final_eval_episodes=0", *FAST, *_fast_hyper(config)]) == 0
+    for _, p in checkpoints(run):
+        p.write_bytes(p.read_bytes()[:100])  # truncate every checkpoint
+    with pytest.raises(CheckpointError, match="no readable checkpoint"):
+        from agents.train import load_checkpoint
+
+        load_checkpoint(load_train_config(run / "config.yml"), run, 1)
+
+
+def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
+    from agents.train import load_checkpoint
+
+    config = CONFIG_DIR / "train" / "sac_bend.yaml"
+    run = tmp_path / "run"
+    assert main(["--config", str(config), "--run-dir", str(run), "--total-timesteps", "300", "--set",
+                 "final_eval_episodes=0", *FAST, *_fast_hyper(config)]) == 0
+    found = checkpoints(run)
+    assert len(found) >= 2
+    newest = found[-1][1]
+    newest.write_bytes(newest.read_bytes()[: newest.stat().st_size // 2])
+    _, _, steps = load_checkpoint(load_train_config(run / "config.yml"), run, 1)
+    assert steps == found[-2][0]
+
+
+def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path):
+    run = tmp_path / "run"
+    config = CONFIG_DIR / "train" / "sac_bend.yaml"
+    cmd = [sys.executable, str(REPO / "train.py"), "--config", str(config), "--run-dir", str(run),
+           "--total-timesteps", "100000", "--set", "final_eval_episodes=0", *FAST, *_fast_hyper(config)]
+    proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    deadline = time.time() + 120
+    while time.time() < deadline and len(checkpoints(run)) < 2:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGINT)
+    out, _ = proc.communicate(timeout=120)
+    assert proc.returncode == 130, out.decode()[-2000:]
+    status = json.loads((run / "status.json").read_text())
+    assert status["status"] == "interrupted" and status["timesteps"] > 0
+    assert (run / "model.zip").is_file()
+    assert checkpoints(run)[-1][0] == status["timesteps"]  # the interrupt left a checkpoint
+    assert main(["--resume", str(run), "--total-timesteps", str(status["timesteps"] + 50)]) == 0
+    from stable_baselines3 import SAC
+
+    assert SAC.load(run / "model.zip").num_timesteps == status["timesteps"] + 50
+
+
+@pytest.mark.parametrize(
+    "override, words",
+    [
+        ("hyperparams.learning_rate=-1", "hyperparams.learning_rate"),
+        ("hyperparams.gamma=2", "hyperparams.gamma"),
+        ("hyperparams.lerning_rate=0.1", "lerning_rate"),
+        ("n_envs=0", "n_envs"),
+        ("algo=dqn", "algo"),
+        ("env_kwargs.randomization.gear_ratio_error=5", "gear_ratio_error"),
+        ("policy_kwargs.net_arch=big", "net_arch"),
+    ],
+)
+def test_bad_training_config_names_the_key(override, words):
+    key, value = override.split("=", 1)
+    with pytest.raises(ConfigError, match=words):
+        load_train_config(CONFIG_DIR / "train" / "sac_bend.yaml", [(key, yaml.safe_load(value))])
+
+
+def test_cli_reports_config_errors(capsys):
+    assert main(["--set", "hyperparams.batch_size=0"]) == 2
+    assert "hyperparams.batch_size" in capsys.readouterr().err
+
+
+def test_train_script_is_thin():
+    assert len((REPO / "train.py").read_text().splitlines()) < 15
+    assert os.access(REPO / "train.py", os.R_OK)
