@@ -710,6 +710,14 @@ def markdown_forward_table(report: dict) -> str:
     def final(key: str) -> Callable[[dict], str]:
         return lambda r: pct(r[key]["final_relative_difference"])
 
+    def quasi_static(r: dict) -> str:
+        runs = [
+            r[f"ratios_{k}"]["quasi_static_check"]["distance_to_forward_statics_m"]
+            for k in ("elongation", "contraction")
+        ]
+        worse = [[x for x in pair if x is not None] for pair in zip(*runs)]  # the worse run at each check
+        return " / ".join(f"{max(d) * 1000:.1f}" if d else "no equilibrium" for d in worse)
+
     def both_runs(key: str, fmt: str) -> Callable[[dict], str]:
         return lambda r: " / ".join(format(r[f"ratios_{k}"][key], fmt) for k in ("elongation", "contraction"))
 
@@ -731,6 +739,7 @@ def markdown_forward_table(report: dict) -> str:
         + each(both_runs("largest_speed_m_per_s", ".3f")),
         ["... at time [s]", "—"] + each(both_runs("time_of_largest_speed_s", ".1f")),
         ["... at bend per gap [rad]", "—"] + each(both_runs("bend_at_largest_speed_rad", ".3f")),
+        ["MuJoCo vs forward statics at 25/50/75/100 % of the ramp and the end, largest [mm]", "—"] + each(quasi_static),
     ]
     return _markdown(rows)
 
