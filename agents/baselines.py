@@ -31,8 +31,9 @@ class ObsLayout:
         k = 13 * (n_vertebrae - 1)
         self.spindles = slice(k, k + 4)
         self.target = slice(k + 4, k + 7)
-        self.rotvec = slice(k + 7, k + 10)
-        self.dpos = slice(k + 10, k + 13)
+        self.target_spindles = slice(k + 7, k + 11)
+        self.rotvec = slice(k + 11, k + 14)
+        self.dpos = slice(k + 14, k + 17)
 
 
 class _Baseline:

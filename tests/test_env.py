@@ -28,7 +28,7 @@ def test_gymnasium_and_sb3_checkers(env_id):
 
 def test_spaces_and_registration(env):
     assert env.action_space == gym.spaces.Box(-1, 1, (4,), np.float32)
-    assert env.observation_space.dtype == np.float32 and env.observation_space.shape == (65,)
+    assert env.observation_space.dtype == np.float32 and env.observation_space.shape == (69,)
     assert env.spec.max_episode_steps == 250
     assert env.unwrapped.dt == pytest.approx(0.02)
 

@@ -36,7 +36,7 @@ class UltraSpineEnv(gym.Env):
     NaN or infinite entries, or a wrong shape or dtype, raise `ValueError`.
 
     ## Observation
-    A flat float32 vector, base-frame quantities (n = 5 vertebrae: 65 entries, 97 with tensions):
+    A flat float32 vector, base-frame quantities (n = 5 vertebrae: 69 entries, 101 with tensions):
 
     | slice | content | unit |
     |---|---|---|
@@ -47,6 +47,7 @@ class UltraSpineEnv(gym.Env):
     | [10:13] | angular velocity (vertebra frame) | rad/s |
     | next 4 | spindle angles | rad |
     | next 3 | target (theta_x, theta_y, psi) per gap | rad |
+    | next 4 | the target's nominal spindle angles (what `ik_open_loop` commands) | rad |
     | next 3 | tip orientation error, rotation vector from the tip to the target | rad |
     | next 3 | tip position error, target centroid minus tip centroid | m |
     | last n_cables (`observe_tensions`) | cable tensions | N |
@@ -116,7 +117,7 @@ class UltraSpineEnv(gym.Env):
         if not (np.allclose(self.physics.base_R, np.eye(3)) and np.allclose(self.physics.base_pos, 0.0)):
             raise RuntimeError("the observation assumes the base vertebra upright at the origin")
         self._max_torque = layout.motor.max_torque
-        self._obs_size = 13 * n_move + 4 + 3 + 6 + (self.physics.n_cables if c.observe_tensions else 0)
+        self._obs_size = 13 * n_move + 4 + 3 + 4 + 6 + (self.physics.n_cables if c.observe_tensions else 0)
         self._obs_buffer = np.zeros(self._obs_size)
         self.action_space = spaces.Box(-1.0, 1.0, (4,), np.float32)
         self.observation_space = spaces.Box(-np.inf, np.inf, (self._obs_size,), np.float32)
@@ -355,10 +356,11 @@ class UltraSpineEnv(gym.Env):
         k = self._n_move * 13
         out[k : k + 4] = self._phi
         out[k + 4 : k + 7] = self._target
-        out[k + 7 : k + 10] = m["rotvec"]
-        out[k + 10 : k + 13] = m["dpos"]
+        out[k + 7 : k + 11] = self._target_phi
+        out[k + 11 : k + 14] = m["rotvec"]
+        out[k + 14 : k + 17] = m["dpos"]
         if self.config.observe_tensions:
-            out[k + 13 :] = m["tensions"]
+            out[k + 17 :] = m["tensions"]
         noise = self.config.randomization.observation_noise
         if noise:
             return (out + self.np_random.normal(0.0, noise, out.shape)).astype(np.float32)
