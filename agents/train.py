@@ -74,8 +74,7 @@ class TrainConfig:
     eval_freq: int = spec("env steps between evaluations", lo=1, hi=1e9, default=10000)
     eval_episodes: int = spec("episodes per evaluation", lo=1, hi=10000, default=10)
     checkpoint_freq: int = spec("env steps between checkpoints", lo=1, hi=1e9, default=10000)
-    final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000,
-                                    default=50)
+    final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000, default=50)
     seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
     torch_threads: int = spec("torch threads", lo=1, hi=64, default=1)
 
@@ -83,31 +82,45 @@ class TrainConfig:
         if self.env_id not in ultra_spine_env.ENV_IDS:
             raise ConfigError(f"unknown env id {self.env_id!r}; expected one of {list(ultra_spine_env.ENV_IDS)}")
         allowed = set(inspect.signature(_algo_class(self.algo).__init__).parameters) - {
-            "self", "policy", "env", "seed", "policy_kwargs", "tensorboard_log", "verbose", "device",
-            "action_noise", "_init_setup_model",
+            "self",
+            "policy",
+            "env",
+            "seed",
+            "policy_kwargs",
+            "tensorboard_log",
+            "verbose",
+            "device",
+            "action_noise",
+            "_init_setup_model",
         }
         for key, value in self.hyperparams.items():
             if key not in allowed:
-                raise ConfigError(f"unknown {self.algo} hyperparameter {key!r}; expected one of {sorted(allowed)}",
-                                  key=f"hyperparams.{key}")
+                raise ConfigError(
+                    f"unknown {self.algo} hyperparameter {key!r}; expected one of {sorted(allowed)}",
+                    key=f"hyperparams.{key}",
+                )
             if key in _HYPER_RANGES:
                 lo, hi, lo_open = _HYPER_RANGES[key]
                 ok = isinstance(value, (int, float)) and not isinstance(value, bool)
                 ok = ok and (value > lo if lo_open else value >= lo) and value <= hi
                 if not ok:
                     left = "(" if lo_open else "["
-                    raise ConfigError(f"value {value!r} is out of range, expected a number in {left}{lo}, {hi}]",
-                                      key=f"hyperparams.{key}")
+                    raise ConfigError(
+                        f"value {value!r} is out of range, expected a number in {left}{lo}, {hi}]",
+                        key=f"hyperparams.{key}",
+                    )
         net_arch = self.policy_kwargs.get("net_arch")
         if net_arch is not None and (
             not isinstance(net_arch, list) or not all(isinstance(n, int) and 0 < n <= 4096 for n in net_arch)
         ):
-            raise ConfigError(f"net_arch must be a list of layer sizes (1..4096), got {net_arch!r}",
-                              key="policy_kwargs.net_arch")
+            raise ConfigError(
+                f"net_arch must be a list of layer sizes (1..4096), got {net_arch!r}", key="policy_kwargs.net_arch"
+            )
         unknown = set(self.policy_kwargs) - {"net_arch"}
         if unknown:
-            raise ConfigError(f"unsupported policy_kwargs {sorted(unknown)}; supported: ['net_arch']",
-                              key="policy_kwargs")
+            raise ConfigError(
+                f"unsupported policy_kwargs {sorted(unknown)}; supported: ['net_arch']", key="policy_kwargs"
+            )
         load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
 
     def to_file_dict(self) -> dict:
@@ -151,14 +164,15 @@ def parse_overrides(pairs: Sequence[str]) -> list[tuple[str, Any]]:
     return out
 
 
-def load_train_config(path: str | Path = DEFAULT_CONFIG, overrides: Sequence[tuple[str, Any]] = (),
-                      **fields: Any) -> TrainConfig:
+def load_train_config(
+    path: str | Path = DEFAULT_CONFIG, overrides: Sequence[tuple[str, Any]] = (), **fields: Any
+) -> TrainConfig:
     """Load a training config file (`{env_id: {...}}`), apply dotted overrides and field values."""
     path = Path(path)
     data = load_yaml(path)
     if not isinstance(data, Mapping) or len(data) != 1:
         raise ConfigError("a training config holds exactly one env id as its top-level key", source=str(path))
-    (env_id, body), = data.items()
+    ((env_id, body),) = data.items()
     if not isinstance(body, Mapping):
         raise ConfigError(f"the settings under {env_id!r} must be a mapping", source=str(path), key=str(env_id))
     body = copy.deepcopy(dict(body))
@@ -189,8 +203,9 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
     )
 
 
-def build_model(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None,
-                run_dir: str | Path | None = None):
+def build_model(
+    cfg: TrainConfig, n_envs: int | None = None, seed: int | None = None, run_dir: str | Path | None = None
+):
     """The SB3 model and its (normalised) vectorised env for `cfg`. Returns (model, vec_env)."""
     import torch
     from stable_baselines3.common.noise import NormalActionNoise
@@ -255,18 +270,21 @@ def load_checkpoint(cfg: TrainConfig, run_dir: Path, n_envs: int):
     for steps, path in reversed(found):
         vecnorm, replay = _checkpoint_sidecars(path)
         try:
-            venv = make_vec_env(cfg, n_envs, cfg.seed + steps, run_dir / "monitor", cfg.vec_env == "subproc")
+            # A new monitor folder per resume: the logs of the interrupted session stay as they were.
+            monitor = run_dir / "monitor" / f"resume_{steps}"
+            venv = make_vec_env(cfg, n_envs, cfg.seed + steps, monitor, cfg.vec_env == "subproc")
             if cfg.normalize:
                 if not vecnorm.is_file():
                     raise CheckpointError(f"normalisation stats {vecnorm.name} are missing")
                 venv = VecNormalize.load(str(vecnorm), venv)
-            model = _algo_class(cfg.algo).load(path, env=venv, device="cpu",
-                                               tensorboard_log=str(run_dir / "tb"))
+            model = _algo_class(cfg.algo).load(path, env=venv, device="cpu", tensorboard_log=str(run_dir / "tb"))
             if replay.is_file() and hasattr(model, "load_replay_buffer"):
                 model.load_replay_buffer(replay)
             if problems:
-                print(f"resume: using checkpoint {path.name} ({steps} steps); skipped: {'; '.join(problems)}",
-                      file=sys.stderr)
+                print(
+                    f"resume: using checkpoint {path.name} ({steps} steps); skipped: {'; '.join(problems)}",
+                    file=sys.stderr,
+                )
             return model, venv, model.num_timesteps
         except Exception as err:  # noqa: BLE001 - any unreadable file: report it, try the previous one
             problems.append(f"{path.name}: {type(err).__name__}: {str(err)[:200]}")
@@ -275,8 +293,12 @@ def load_checkpoint(cfg: TrainConfig, run_dir: Path, n_envs: int):
 
 # --- running ---
 def _write_status(run_dir: Path, status: str, model=None, **extra: Any) -> None:
-    data = {"status": status, "timesteps": None if model is None else int(model.num_timesteps),
-            "time": time.strftime("%Y-%m-%d %H:%M:%S"), **extra}
+    data = {
+        "status": status,
+        "timesteps": None if model is None else int(model.num_timesteps),
+        "time": time.strftime("%Y-%m-%d %H:%M:%S"),
+        **extra,
+    }
     (run_dir / "status.json").write_text(json.dumps(data, indent=2))
 
 
@@ -327,8 +349,10 @@ def print_table(evaluation: dict) -> None:
     print(f"{'controller':<14}{'success':>9}{'rot mean [rad]':>16}{'rot p95':>10}{'pos mean [mm]':>15}{'pos p95':>10}")
     for name, s in evaluation["controllers"].items():
         rot, pos = s["orientation_error_rad"], s["position_error_m"]
-        print(f"{name:<14}{s['success_rate']:>9.2f}{rot['mean']:>16.4f}{rot['p95']:>10.4f}"
-              f"{pos['mean'] * 1e3:>15.2f}{pos['p95'] * 1e3:>10.2f}")
+        print(
+            f"{name:<14}{s['success_rate']:>9.2f}{rot['mean']:>16.4f}{rot['p95']:>10.4f}"
+            f"{pos['mean'] * 1e3:>15.2f}{pos['p95'] * 1e3:>10.2f}"
+        )
 
 
 def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | None = None) -> dict | None:
@@ -354,22 +378,39 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | 
     eval_env = make_vec_env(cfg, 1, EVAL_SEED - 10_000)  # validation targets, apart from the test seeds
     if cfg.normalize:
         eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, clip_obs=10.0, training=False)
-    callbacks = CallbackList([
-        CheckpointCallback(per_env, str(run_dir / "checkpoints"), name_prefix="model",
-                           save_replay_buffer=hasattr(model, "replay_buffer"), save_vecnormalize=cfg.normalize),
-        EvalCallback(eval_env, n_eval_episodes=cfg.eval_episodes, eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
-                     log_path=str(run_dir / "eval"), best_model_save_path=str(run_dir / "best"), verbose=0),
-    ])
+    callbacks = CallbackList(
+        [
+            CheckpointCallback(
+                per_env,
+                str(run_dir / "checkpoints"),
+                name_prefix="model",
+                save_replay_buffer=hasattr(model, "replay_buffer"),
+                save_vecnormalize=cfg.normalize,
+            ),
+            EvalCallback(
+                eval_env,
+                n_eval_episodes=cfg.eval_episodes,
+                eval_freq=max(cfg.eval_freq // cfg.n_envs, 1),
+                log_path=str(run_dir / "eval"),
+                best_model_save_path=str(run_dir / "best"),
+                verbose=0,
+            ),
+        ]
+    )
     _write_status(run_dir, "running", model)
     try:
         if remaining > 0:
-            model.learn(remaining, callback=callbacks, progress_bar=True, reset_num_timesteps=not resume,
-                        tb_log_name="run")
+            model.learn(
+                remaining, callback=callbacks, progress_bar=True, reset_num_timesteps=not resume, tb_log_name="run"
+            )
     except KeyboardInterrupt:
         _save_all(model, run_dir, tag="interrupted")
         _write_status(run_dir, "interrupted", model)
-        print(f"\ninterrupted: saved the model at {model.num_timesteps} steps to {run_dir} "
-              f"(continue with --resume {run_dir})", file=sys.stderr)
+        print(
+            f"\ninterrupted: saved the model at {model.num_timesteps} steps to {run_dir} "
+            f"(continue with --resume {run_dir})",
+            file=sys.stderr,
+        )
         raise
     except BaseException:
         _write_status(run_dir, "failed", model)
@@ -394,8 +435,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--n-envs", type=int, default=None)
     p.add_argument("--run-dir", default=None, help="run folder (default: runs/<config>_s<seed>_<time>)")
     p.add_argument("--resume", default=None, metavar="RUN", help="continue the run folder RUN from its last checkpoint")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key (dotted, YAML value), e.g. hyperparams.learning_rate=1e-3")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a config key (dotted, YAML value), e.g. hyperparams.learning_rate=1e-3",
+    )
     return p
 
 
@@ -415,8 +461,11 @@ def main(argv: Sequence[str] | None = None) -> int:
             train(cfg, run_dir, resume=True, command=command)
         else:
             cfg = load_train_config(args.config, overrides, **fields)
-            run_dir = Path(args.run_dir) if args.run_dir else Path("runs") / (
-                f"{Path(args.config).stem}_s{cfg.seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+            run_dir = (
+                Path(args.run_dir)
+                if args.run_dir
+                else Path("runs") / (f"{Path(args.config).stem}_s{cfg.seed}_{time.strftime('%Y%m%d-%H%M%S')}")
+            )
             train(cfg, run_dir, command=command)
     except (ConfigError, CheckpointError) as err:
         print(f"train.py: {type(err).__name__}: {err}", file=sys.stderr)
