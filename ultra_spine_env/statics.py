@@ -18,11 +18,13 @@ gravity balance on every vertebra (Newton's method on the force and moment resid
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import daqp
 import numpy as np
 from scipy.linalg.lapack import dgeqrf as _dgeqrf
+from scipy.linalg.lapack import dgesv as _dgesv
 from scipy.linalg.lapack import dorgqr as _dorgqr
 from scipy.linalg.lapack import dtrtrs as _dtrtrs
 
@@ -192,22 +194,52 @@ class RigidEquilibrium:
             Bl[j, :, e] += local[i] - local[j]
         self._bars_local = Bl.reshape(12, 6)
         self._bars_pinv = np.linalg.pinv(self._bars_local)
+        # Matrices for `build`: segment vectors = seg_nodes @ X; cable lengths = C @ segment lengths;
+        # node forces of the moving vertebrae = S_moving @ segment forces; and for each moving node k
+        # the 6x3 block [I; [a_k]x] taking its force to its vertebra's (force, moment about the centroid).
+        n_seg = len(g.seg_cable)
+        S = np.zeros((4 * n, n_seg))
+        S[g.seg_a, np.arange(n_seg)] += 1.0
+        S[g.seg_b, np.arange(n_seg)] -= 1.0
+        self._seg_nodes = -S.T.copy()
+        self._S_moving = S[4:].copy()
+        C = np.zeros((s, n_seg))
+        C[g.seg_cable, np.arange(n_seg)] = 1.0
+        self._C, self._CT = C, C.T.copy()
+        m = 4 * (n - 1)
+        k = np.arange(m)
+        row = 6 * (k // 4)
+        ET0 = np.zeros((6 * (n - 1), 3 * m))
+        for i in range(3):
+            ET0[row + i, 3 * k + i] = 1.0
+        self._ET0 = ET0
+        rows, cols = np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)
+        self._ET_rot_flat = ((row[:, None] + 3 + rows) * 3 * m + 3 * k[:, None] + cols).ravel()
+        skew = np.zeros((3, 3, 3))  # a @ skew = [a]x, row-major
+        skew[2, 0, 1], skew[1, 0, 2], skew[2, 1, 0] = -1.0, 1.0, 1.0
+        skew[0, 1, 2], skew[1, 2, 0], skew[0, 2, 1] = -1.0, -1.0, 1.0
+        self._skew = skew.reshape(3, 9)
 
-    def build(self, X: np.ndarray, R: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """A (6 (n-1), n_cables), the loads (6 (n-1),) [N, N m] and cable lengths [m] at nodes X (4n, 3)."""
-        g = self.geometry
-        s = g.n_cables
-        d = X[g.seg_b] - X[g.seg_a]
+    def build(
+        self, X: np.ndarray, R: np.ndarray, p: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """A (6 (n-1), n_cables), the loads (6 (n-1),) [N, N m], cable lengths [m] and segment lengths
+        [m] at nodes X (4n, 3)."""
+        return self._build(X, (X[4:].reshape(-1, 4, 3) - p[1:, None, :]).reshape(-1, 3))
+
+    def _build(self, X: np.ndarray, arm: np.ndarray):
+        """`build` with the moving nodes' positions relative to their centroids, arm (4 (n-1), 3)."""
+        s = self.geometry.n_cables
+        d = self._seg_nodes @ X
         seg_len = np.sqrt(np.einsum("ij,ij->i", d, d))
-        total = np.bincount(g.seg_cable, weights=seg_len, minlength=s)
-        f = d * (total[g.seg_cable] / seg_len)[:, None]  # force on end a per unit q; end b gets -f
-        fa, fb = f[self._keep_a], -f[self._keep_b]
-        ma = cross(X[g.seg_a[self._keep_a]] - p[self._vert_a[self._keep_a]], fa)
-        mb = cross(X[g.seg_b[self._keep_b]] - p[self._vert_b[self._keep_b]], fb)
+        total = self._C @ seg_len
+        f = d * (total[self.geometry.seg_cable] / seg_len)[:, None]  # force on end a per unit q; end b gets -f
+        # Node forces per unit q of each cable, (3 m, n_cables), then each vertebra's force and moment.
+        node_f = (self._S_moving @ (f[:, :, None] * self._CT[:, None, :]).reshape(len(f), 3 * s)).reshape(-1, s)
+        ET = self._ET0.copy()
+        ET.flat[self._ET_rot_flat] = (arm @ self._skew).ravel()
         # Entries are minus the force (and moment) per unit q, as in Eq. 7.
-        w = -np.concatenate([np.hstack([fa, ma]), np.hstack([fb, mb])])
-        flat = np.bincount(self._flat, weights=w.ravel(), minlength=self.n_rows * s)
-        return flat.reshape(self.n_rows, s), self.loads, total, seg_len
+        return -(ET @ node_f), self.loads, total, seg_len
 
     def bars_and_residual(self, X: np.ndarray, R: np.ndarray, tensions: np.ndarray) -> tuple[np.ndarray, float]:
         """Bar force densities (6 (n-1),) [N/m] and the node-equation residual |A q - p| [N]."""
@@ -251,6 +283,15 @@ class InverseStatics:
         first_segments = [cable.path[:2] for cable in self.geometry.cables]
         contains = [{pair for pair in zip(cable.path[:-1], cable.path[1:])} for cable in self.geometry.cables]
         self._share = np.array([sum(seg in c for c in contains) for seg in first_segments], dtype=float)
+        self._q_min_share = cfg.q_min / self._share
+        loads = self.rigid.loads if self.rigid is not None else self.matrix.loads
+        self._equilibrium_tol = 1e-6 * max(1.0, float(np.linalg.norm(loads)))
+        # Segments of each cable, padded with the index of an appended zero length.
+        g = self.geometry
+        per_cable = [np.flatnonzero(g.seg_cable == c) for c in range(s)]
+        self._cable_segments = np.full((s, max(map(len, per_cable))), len(g.seg_cable))
+        for c, segs in enumerate(per_cable):
+            self._cable_segments[c, : len(segs)] = segs
 
     @property
     def cable_names(self) -> tuple[str, ...]:
@@ -280,10 +321,11 @@ class InverseStatics:
         ``paper`` model the node equations with bars (`EquilibriumMatrix`, Eqs. 1-7) in the
         least-squares sense; both then solve the QP of Eq. 9 over the null space.
         """
-        X = node_positions(R, p, self.local_nodes).reshape(-1, 3)
+        arm = np.matmul(self.local_nodes, R.transpose(0, 2, 1))  # (n, 4, 3): nodes minus centroids
+        X = (arm + p[:, None, :]).reshape(-1, 3)
         s = self.geometry.n_cables
         if self.method == "rigid":
-            A, loads, lengths, _ = self.rigid.build(X, R, p)
+            A, loads, lengths, seg_len = self.rigid._build(X, arm[1:].reshape(-1, 3))
             m = A.shape[0]
             # Min-norm solution of A q = p through A^T = Q R; the null space is Q's last columns.
             qr, tau, _, _ = _dgeqrf(A.T)
@@ -291,7 +333,8 @@ class InverseStatics:
             y, _ = _dtrtrs(qr[:m], loads, lower=0, trans=1)
             q0 = Qf[:, :m] @ y
             V = Qf[:, m:]
-            residual = float(np.linalg.norm(A @ q0 - loads))
+            e = A @ q0 - loads
+            residual = math.sqrt(e @ e)
         else:
             A, total = self.matrix.build(X)
             loads = self.matrix._p
@@ -301,7 +344,8 @@ class InverseStatics:
             q0 = Vt[:rank].T @ ((U[:, :rank].T @ loads) / S[:rank])  # A+ p (least squares)
             V = Vt[rank:].T
             residual = float(np.linalg.norm(A @ q0 - loads))
-        if self.mode == "exact" and residual > 1e-6 * max(1.0, float(np.linalg.norm(loads))):
+            seg_len = self.geometry.segments(X)[1]
+        if self.mode == "exact" and residual > self._equilibrium_tol:
             raise InfeasibleStatics(
                 f"no force densities balance the loads at this pose (|A q - p| = {residual:.3g} N)",
                 constraint="equilibrium",
@@ -310,7 +354,7 @@ class InverseStatics:
         q0s, Vs = q0[:s], V[:s]
         H = Vs.T @ Vs
         f = Vs.T @ q0s
-        q_lo = self.min_force_densities(X, lengths)
+        q_lo = self._min_force_densities(seg_len, lengths)
         q_hi = self._q_hi
         w, _, exitflag, _ = daqp.solve(H, f, Vs, q_hi - q0s, q_lo - q0s, self._sense)
         if exitflag != 1:
@@ -319,7 +363,8 @@ class InverseStatics:
         qs = q[:s]
         # The rigid form leaves the bars out; `node_equilibrium` recovers them on demand.
         bars = None if self.method == "rigid" else q[s:]
-        residual = float(np.linalg.norm(A @ q - loads))
+        e = A @ q - loads
+        residual = math.sqrt(e @ e)
         tensions = qs * lengths
         return StaticsSolution(
             mode=self.mode,
@@ -357,9 +402,11 @@ class InverseStatics:
         sharing its first segment), so a column's pretension in a gap matches the segmented model's.
         """
         _, seg_len = self.geometry.segments(X)
-        longest = np.zeros(self.geometry.n_cables)
-        np.maximum.at(longest, self.geometry.seg_cable, seg_len)
-        return self.cfg.q_min * longest / (self._share * lengths)
+        return self._min_force_densities(seg_len, lengths)
+
+    def _min_force_densities(self, seg_len: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+        longest = np.append(seg_len, 0.0)[self._cable_segments].max(axis=1)
+        return self._q_min_share * longest / lengths
 
     def _raise_infeasible(self, q0s: np.ndarray, Vs: np.ndarray, q_lo: np.ndarray, q_hi: np.ndarray) -> None:
         """Name the constraint and cable that make the QP infeasible, and raise.
@@ -412,7 +459,9 @@ class ForwardStatics:
 
     Residual of moving vertebra v (world frame): the net force [N] (cables + gravity) and the net
     moment about its centroid [N m]. Poses are updated by left perturbations: p += dp,
-    R = exp([dr]) R. The Jacobian is taken by finite differences in one batched evaluation.
+    R = exp([dr]) R. The Jacobian is analytic (`residual_jacobian`: the cables' stiffness matrix, the
+    negative Hessian of their spring energy, plus the moments' dependence on the lever arms);
+    `jacobian_fd` is its finite-difference counterpart, kept as a check.
     """
 
     def __init__(self, cfg: SpineConfig, cable_model: str | None = None):
@@ -422,14 +471,46 @@ class ForwardStatics:
         self.local_nodes = vertebra_nodes(cfg.edge_length)
         n = cfg.n_vertebrae
         g = self.geometry
+        n_seg = len(g.seg_cable)
         # Incidence of segments on nodes: node force = S @ segment force (a pulled +, b pulled -).
-        S = np.zeros((4 * n, len(g.seg_cable)))
-        S[g.seg_a, np.arange(len(g.seg_a))] += 1.0
-        S[g.seg_b, np.arange(len(g.seg_b))] -= 1.0
+        S = np.zeros((4 * n, n_seg))
+        S[g.seg_a, np.arange(n_seg)] += 1.0
+        S[g.seg_b, np.arange(n_seg)] -= 1.0
         self._S = S
         self._n_move = n - 1
         self.n_dof = 6 * (n - 1)
         self._neutral_rest: np.ndarray | None = None
+        # Segments of each cable: cable length = C @ segment lengths.
+        self._C = np.zeros((g.n_cables, n_seg))
+        self._C[g.seg_cable, np.arange(n_seg)] = 1.0
+        # dx_k = E_k dq for moving node k: E_k = [I, -[arm_k]x] in the columns of its vertebra.
+        m = 4 * (n - 1)
+        E0 = np.zeros((m, 3, self.n_dof))
+        k = np.arange(m)
+        col = 6 * (k // 4)
+        for i in range(3):
+            E0[k, i, col + i] = 1.0
+        self._E0 = E0
+        rows, cols = np.repeat(np.arange(3), 3), np.tile(np.arange(3), 3)
+        self._E_rot_flat = ((k[:, None] * 3 + rows) * self.n_dof + col[:, None] + 3 + cols).ravel()
+        neg_skew = np.zeros((3, 3, 3))  # a @ neg_skew = -[a]x, row-major
+        neg_skew[2, 0, 1], neg_skew[1, 0, 2], neg_skew[2, 1, 0] = 1.0, -1.0, -1.0
+        neg_skew[0, 1, 2], neg_skew[1, 2, 0], neg_skew[0, 2, 1] = 1.0, 1.0, -1.0
+        self._neg_skew = neg_skew.reshape(3, 9)
+        self._seg_nodes = -S.T.copy()  # segment vectors = this @ node positions
+        self._seg_moving = self._seg_nodes[:, 4:].copy()
+        self._seg_cable = g.seg_cable
+        self._eye9 = np.eye(3).ravel()
+        self._S_moving = S[4:].copy()
+        self._S_vertebra = S[4:].reshape(n - 1, 4, n_seg).sum(axis=1)
+        cross9 = np.zeros((9, 3))  # (a x F)_x = P_yz - P_zy, ... for P = a F^T flattened row-major
+        cross9[[5, 6, 1], [0, 1, 2]] = 1.0
+        cross9[[7, 2, 3], [0, 1, 2]] = -1.0
+        self._cross9 = cross9
+        # Flat indices of the (moment, rotation) diagonal blocks of J, (n-1, 3, 3) row-major.
+        v = np.arange(n - 1)[:, None, None]
+        i, j = np.arange(3)[None, :, None], np.arange(3)[None, None, :]
+        self._J_rot_flat = ((6 * v + 3 + i) * self.n_dof + 6 * v + 3 + j).ravel()
 
     def neutral(self) -> tuple[np.ndarray, np.ndarray]:
         """The upright pose (R, p)."""
@@ -468,6 +549,77 @@ class ForwardStatics:
         """Force and moment residual per moving vertebra, shape (n-1, 6) [N, N m]."""
         return self.residual_batch(R[None], p[None], rest_lengths, stiffness, mass).reshape(self._n_move, 6)
 
+    def residual_jacobian(
+        self,
+        R: np.ndarray,
+        p: np.ndarray,
+        rest_lengths: np.ndarray,
+        stiffness=None,
+        mass=None,
+        jacobian: bool = True,
+    ) -> tuple[np.ndarray, np.ndarray | None]:
+        """The residual (6 (n-1),) [N, N m] at poses R (n, 3, 3), p (n, 3) and its analytic Jacobian
+        (6 (n-1), 6 (n-1)) with respect to the left perturbations (dp, dr) of the moving vertebrae
+        (None with `jacobian=False`).
+
+        With D_s = dd_s/dq the derivative of segment s's vector, u_s its direction, l_s its length,
+        T_c = K_c max(L_c - L0_c, 0) its cable's tension and g_c = sum_{s in c} D_s^T u_s the gradient
+        of that cable's length, the cables contribute
+            -sum_s D_s^T (T_c / l_s) (I - u_s u_s^T) D_s  -  sum_{taut c} K_c g_c g_c^T,
+        and the moment of vertebra v about its centroid, sum_k a_k x F_k, adds
+        sum_k (a_k F_k^T - (a_k . F_k) I) in its (moment, rotation) block as its lever arms a_k turn.
+        """
+        K = self.cfg.stiffness if stiffness is None else stiffness
+        r, parts = self._residual(R, p, rest_lengths, K, mass)
+        return r, (self._jacobian(parts, K) if jacobian else None)
+
+    def _residual(self, R, p, rest_lengths, K, mass):
+        """The residual (6 (n-1),) and what `_jacobian` needs of its evaluation."""
+        cfg = self.cfg
+        mass = cfg.mass if mass is None else mass
+        n = cfg.n_vertebrae
+        arm = np.matmul(self.local_nodes, R.transpose(0, 2, 1))  # (n, 4, 3): node minus centroid
+        d = self._seg_nodes @ (arm + p[:, None, :]).reshape(4 * n, 3)  # segment vectors a -> b
+        seg_len = np.sqrt(np.einsum("ij,ij->i", d, d))
+        stretch = self._C @ seg_len - rest_lengths
+        w = (K * np.maximum(stretch, 0.0))[self._seg_cable] / seg_len  # tension / length per segment
+        f = d * w[:, None]  # force on end a (toward b); end b gets -f
+        F = (self._S_moving @ f).reshape(n - 1, 4, 3)  # cable force on each node of the moving vertebrae
+        arm = arm[1:]
+        P = np.matmul(arm.transpose(0, 2, 1), F).reshape(n - 1, 9)  # sum_k a_k F_k^T per vertebra
+        r = np.empty((n - 1, 6))
+        r[:, :3] = self._S_vertebra @ f
+        r[:, 2] -= mass * cfg.gravity
+        r[:, 3:] = P @ self._cross9  # sum_k a_k x F_k
+        return r.ravel(), (arm, d, seg_len, w, stretch, P)
+
+    def _jacobian(self, parts, K) -> np.ndarray:
+        arm, d, seg_len, w, stretch, P = parts
+        m, nd = 4 * self._n_move, self.n_dof
+        # E (m, 3, n_dof): dx_k = E_k dq for the moving nodes, E_k = [I, -[a_k]x] in its vertebra's columns.
+        E = self._E0.copy()
+        E.flat[self._E_rot_flat] = (arm.reshape(-1, 3) @ self._neg_skew).ravel()
+        D = (self._seg_moving @ E.reshape(m, 3 * nd)).reshape(-1, 3, nd)  # D_s = dd_s/dq, (n_seg, 3, n_dof)
+        Gs = np.matmul((d / seg_len[:, None])[:, None, :], D)[:, 0, :]  # u_s^T D_s: each segment length's gradient
+        Gc = self._C @ Gs  # each cable length's gradient
+        # J = -sum_s w_s D_s^T (I - u_s u_s^T) D_s - sum_{taut c} K_c g_c g_c^T + the lever-arm blocks.
+        J = (Gs.T * w) @ Gs
+        J -= (D * w[:, None, None]).reshape(-1, nd).T @ D.reshape(-1, nd)
+        J -= (Gc.T * np.where(stretch > 0.0, K, 0.0)) @ Gc
+        lever = P - (P @ self._eye9)[:, None] * self._eye9  # sum_k a_k F_k^T - (a_k . F_k) I
+        J.ravel()[self._J_rot_flat] += lever.ravel()
+        return J
+
+    def jacobian_fd(
+        self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray, stiffness=None, mass=None, h: float = 1e-7
+    ) -> np.ndarray:
+        """The Jacobian of `residual_jacobian` by central finite differences (step `h`), for checks."""
+        n = self.n_dof
+        eye = np.eye(n) * h
+        Rb, pb = self._perturb(R, p, np.vstack([eye, -eye]))
+        rb = self.residual_batch(Rb, pb, rest_lengths, stiffness, mass)
+        return ((rb[:n] - rb[n:]) / (2 * h)).T
+
     def _perturb(self, R: np.ndarray, p: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Apply perturbations dx (B, 6 (n-1)) to the moving vertebrae; returns batched poses."""
         dx = dx.reshape(dx.shape[0], self._n_move, 6)
@@ -477,6 +629,14 @@ class ForwardStatics:
         pb[:, 1:] += dx[..., :3]
         Rb[:, 1:] = exp_map(dx[..., 3:]) @ Rb[:, 1:]
         return Rb, pb
+
+    def _moved(self, R: np.ndarray, p: np.ndarray, dx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """One pose moved by dx (6 (n-1),): p += dp, R = exp([dr]) R for the moving vertebrae."""
+        dx = dx.reshape(self._n_move, 6)
+        Rn, pn = R.copy(), p.copy()
+        pn[1:] += dx[:, :3]
+        Rn[1:] = _exp_rows(dx[:, 3:]) @ R[1:]
+        return Rn, pn
 
     def solve(
         self,
@@ -502,6 +662,10 @@ class ForwardStatics:
             ForwardStaticsError: no equilibrium was reached to `tol`.
         """
         rest_lengths = np.asarray(rest_lengths, dtype=float)
+        if stiffness is not None:
+            stiffness = np.asarray(stiffness, dtype=float)
+        if mass is not None:
+            mass = np.asarray(mass, dtype=float)
         try:
             return self._newton(rest_lengths, init, tol, max_iter, stiffness, mass)
         except ForwardStaticsError as err:
@@ -527,46 +691,67 @@ class ForwardStatics:
 
     def _newton(self, rest_lengths, init, tol, max_iter, stiffness, mass):
         R, p = init if init is not None else self.neutral()
-        R, p = R.copy(), p.copy()
         n = self.n_dof
-        h = 1e-7
-        eye = np.eye(n) * h
-        r = self.residual(R, p, rest_lengths, stiffness, mass).ravel()
+        K = self.cfg.stiffness if stiffness is None else stiffness
+        r, parts = self._residual(R, p, rest_lengths, K, mass)
         err = float(np.max(np.abs(r)))
         for _ in range(max_iter):
             if err < tol:
-                return R, p, err
-            Rb, pb = self._perturb(R, p, np.vstack([eye, -eye]))
-            rb = self.residual_batch(Rb, pb, rest_lengths, stiffness, mass)
-            J = ((rb[:n] - rb[n:]) / (2 * h)).T
+                return R.copy(), p.copy(), err
+            J = self._jacobian(parts, K)
             merit = float(r @ r)
             accepted = None
             # Newton with backtracking first; Levenberg-Marquardt steps where that fails (slack cables
             # make the residual non-smooth, and far from equilibrium J may be near singular).
             for lam in (0.0, 1e-6, 1e-4, 1e-2, 1.0, 1e2):
-                JTJ = J.T @ J
-                try:
-                    if lam == 0.0:
-                        step = np.linalg.solve(J, -r)
-                    else:
-                        step = np.linalg.solve(JTJ + lam * np.trace(JTJ) / n * np.eye(n), -J.T @ r)
-                except np.linalg.LinAlgError:
+                if lam == 0.0:
+                    _, _, step, info = _dgesv(J, -r)
+                else:
+                    JTJ = J.T @ J
+                    _, _, step, info = _dgesv(JTJ + lam * np.trace(JTJ) / n * np.eye(n), -J.T @ r)
+                if info != 0:  # singular
                     continue
                 alpha = 1.0
                 for _ in range(12 if lam == 0.0 else 4):
-                    Rn, pn = self._perturb(R, p, alpha * step[None])
-                    rn = self.residual(Rn[0], pn[0], rest_lengths, stiffness, mass).ravel()
+                    Rn, pn = self._moved(R, p, alpha * step)
+                    rn, parts_n = self._residual(Rn, pn, rest_lengths, K, mass)
                     mn = float(rn @ rn)
                     if np.isfinite(mn) and mn < merit:
-                        accepted = (Rn[0], pn[0], rn)
+                        accepted = (Rn, pn, rn, parts_n)
                         break
                     alpha *= 0.5
                 if accepted is not None:
                     break
             if accepted is None:
                 break
-            R, p, r = accepted
+            R, p, r, parts = accepted
             err = float(np.max(np.abs(r)))
         if err < tol:
-            return R, p, err
+            return R.copy(), p.copy(), err
         raise ForwardStaticsError(f"forward statics did not converge: largest residual {err:.3g} N")
+
+
+def _exp_rows(r: np.ndarray) -> np.ndarray:
+    """Rotation matrices (m, 3, 3) of a few rotation vectors (m, 3) (Rodrigues; scalar code is faster
+    than numpy's per-call overhead at this size)."""
+    out = []
+    for x, y, z in r.tolist():
+        t2 = x * x + y * y + z * z
+        if t2 < 1e-8:  # |r| < 1e-4: the series, exact to double precision
+            a = 1.0 - t2 / 6.0 + t2 * t2 / 120.0
+            b = 0.5 - t2 / 24.0 + t2 * t2 / 720.0
+        else:
+            t = math.sqrt(t2)
+            a = math.sin(t) / t
+            b = (1.0 - math.cos(t)) / t2
+        c = 1.0 - b * t2
+        bx, by, bz = b * x, b * y, b * z
+        ax, ay, az = a * x, a * y, a * z
+        out.append(
+            (
+                (c + bx * x, bx * y - az, bx * z + ay),
+                (bx * y + az, c + by * y, by * z - ax),
+                (bx * z - ay, by * z + ax, c + bz * z),
+            )
+        )
+    return np.array(out)
