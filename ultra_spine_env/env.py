@@ -127,8 +127,23 @@ class UltraSpineEnv(gym.Env):
         self._G_hw = self.actuation.G
         self._target = np.zeros(3)
         self._target_pose = self._family_pose = self._neutral_pose
+        self._set_tip_refs()
         self._target_phi = np.zeros(4)
         self._last_obs = np.zeros(self._obs_size, np.float32)
+        # Constants of the per-step code, looked up once.
+        self._max_speed = layout.motor.max_speed
+        self._travel_lo, self._travel_hi = self.actuation.travel[:, 0].copy(), self.actuation.travel[:, 1].copy()
+        w = c.reward
+        self._weights = (w.orientation, w.position, w.effort, w.torque, w.success)
+        self._tension_limit = self.spine_cfg.tension_limit
+        self._base_offset = bool(np.any(self.physics.base_pos))
+        self._success_rot, self._success_pos = c.success_orientation, c.success_position
+        self._observe_tensions = c.observe_tensions
+        self._observation_noise = c.randomization.observation_noise
+        self._rest0, self._drum = self.actuation.neutral_rest_lengths, self.actuation.X
+        self._obs_per = self._obs_buffer[: 13 * n_move].reshape(n_move, 13)
+        self._qpos_view, self._qvel_view = self.physics.free_joint_state()  # views: the data never moves
+        self._travel_lo_list, self._travel_hi_list = self._travel_lo.tolist(), self._travel_hi.tolist()
 
     # --- task ---
     def sample_target(self, rng: np.random.Generator | None = None) -> np.ndarray:
@@ -154,10 +169,13 @@ class UltraSpineEnv(gym.Env):
         lengths: the paper's design, realised. Reachable by construction; missed by hardware whose
         gear ratios, springs or masses differ from the nominal ones.
         """
+        return self._reachable(target)
+
+    def _reachable(self, target, family: tuple[np.ndarray, np.ndarray] | None = None):
         key = tuple(np.round(np.asarray(target, dtype=float), 12))
         cached = self._reachable_cache.get(key)
         if cached is None:
-            sol = self.inverse.solve(*target)
+            sol = self.inverse.solve_pose(*(self.target_pose(target) if family is None else family))
             phi = self.actuation.fit_angles(sol.rest_lengths)
             R, p, _ = self.forward.solve(self.actuation.rest_lengths(phi), init=(sol.R, sol.p))
             cached = (phi, (R, p))
@@ -165,6 +183,11 @@ class UltraSpineEnv(gym.Env):
                 self._reachable_cache.clear()
             self._reachable_cache[key] = cached
         return cached[0].copy(), cached[1]
+
+    def _set_tip_refs(self) -> None:
+        """The top vertebra of the target and family poses, stacked for `_pose_errors`."""
+        (Rt, pt), (Rf, pf) = self._target_pose, self._family_pose
+        self._tip_refs = (np.stack([Rt[-1], Rf[-1]]), np.stack([pt[-1], pf[-1]]), [pt[-1].tolist(), pf[-1].tolist()])
 
     def tip_errors(self, reference: tuple[np.ndarray, np.ndarray] | None = None):
         """(orientation error [rad], position error [m], rotation vector [rad], position vector [m])
@@ -219,7 +242,8 @@ class UltraSpineEnv(gym.Env):
                 raise ValueError(f"reset option 'target' must be 2 or 3 finite angles [rad], got {target!r}")
             self._target = np.append(t, 0.0) if t.shape == (2,) else t
         self._family_pose = self.target_pose(self._target)
-        self._target_phi, self._target_pose = self.reachable_pose(self._target)
+        self._target_phi, self._target_pose = self._reachable(self._target, self._family_pose)
+        self._set_tip_refs()
         start = options.get("start", self.config.start)
         if start not in ("neutral", "ik"):
             raise ValueError(f"reset option 'start' must be 'neutral' or 'ik', got {start!r}")
@@ -243,37 +267,45 @@ class UltraSpineEnv(gym.Env):
             R, p, _ = self.forward.solve(rest, init=init, stiffness=self._stiffness, mass=mass)
         ph.set_vertebra_poses(R, p)
         self._steps = 0
-        m = self._measure()
-        obs = self._observation(m)
-        self._last_obs = obs
-        return obs, self._info(self._terms(np.zeros(4), m), m)
+        k = 13 * self._n_move
+        self._obs_buffer[k + 4 : k + 7] = self._target
+        self._obs_buffer[k + 7 : k + 11] = self._target_phi
+        obs, _, info = self._outcome(np.zeros(4), np.zeros(4, bool))
+        return obs, info
 
-    def _check_action(self, action: Any) -> np.ndarray:
+    def _check_action(self, action: Any) -> list[float]:
+        """The action as 4 floats clipped to [-1, 1]; ValueError for a bad dtype, shape or entry."""
         a = np.asarray(action)
         if a.dtype.kind not in "fiu":
             raise ValueError(f"action dtype must be a real number type, got {a.dtype}")
         if a.shape != (4,):
             raise ValueError(f"action must have shape (4,), got {a.shape}")
-        a = a.astype(np.float64)
-        bad = ~np.isfinite(a)
-        if bad.any():
-            raise ValueError(f"action entries {np.flatnonzero(bad).tolist()} are not finite: {a.tolist()}")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        values = a.tolist()  # exact doubles of the entries
+        if not all(map(math.isfinite, values)):
+            bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
+            raise ValueError(f"action entries {bad} are not finite: {[float(v) for v in values]}")
+        return [-1.0 if v < -1.0 else 1.0 if v > 1.0 else float(v) for v in values]
 
     def step(self, action: Any):
         a = self._check_action(action)
-        lay = self.actuation
-        phi = self._phi + a * lay.layout.motor.max_speed * self.dt
-        lo, hi = lay.travel[:, 0], lay.travel[:, 1]
-        at_limit = (phi <= lo) | (phi >= hi)
-        self._phi = np.minimum(np.maximum(phi, lo), hi)
+        # Spindle angles: the commanded motion, clipped to the travel (scalar code: four numbers).
+        rate = self._max_speed
+        dt = self.dt
+        phi, at = [], []
+        for p, u, lo, hi in zip(self._phi.tolist(), a, self._travel_lo_list, self._travel_hi_list):
+            p = p + u * rate * dt
+            p = hi if p > hi else lo if p < lo else p
+            phi.append(p)
+            at.append(p == lo or p == hi)  # the commanded angle reached or passed a travel limit
+        self._phi = phi = np.array(phi)
+        at_limit = np.array(at)
         ph = self.physics
-        ph.set_rest_lengths(self.hardware_rest_lengths(self._phi))
-        ph.step(self.n_substeps)
-        ph.forward()
+        ph.set_rest_lengths(self._rest0 - self._drum * (self._G_hw @ phi))  # = hardware_rest_lengths(phi)
+        ph.advance(self.n_substeps)  # = step(n_substeps) then forward(), at the cost of the steps alone
         self._steps += 1
-        diverged = not ph.state_is_finite() or ph.has_warning()
-        if diverged:
+        # advance ends with MuJoCo's position and velocity checks: a non-finite (or huge) state has
+        # raised an instability warning by now (and MuJoCo has reset the data).
+        if ph.has_warning():
             terms = {f"reward_{t}": 0.0 for t in REWARD_TERMS}
             info = {
                 "diverged": True,
@@ -287,84 +319,63 @@ class UltraSpineEnv(gym.Env):
                 "max_tension": float("nan"),
             }
             return self._last_obs.copy(), 0.0, True, False, info
-        m = self._measure()
-        terms = self._terms(a, m)
-        reward = float(sum(terms.values()))
-        info = self._info(terms, m, at_limit)
-        obs = self._observation(m)
-        self._last_obs = obs
-        return obs, reward, bool(info["overload"]), False, info
+        obs, reward, info = self._outcome(np.array(a), at_limit)
+        return obs, reward, info["overload"], False, info
 
     # --- pieces ---
-    def _measure(self) -> dict[str, Any]:
-        """Everything step needs from the physics, read once: tensions [N], torques [N m], tip errors."""
-        tensions = self.physics.cable_tensions()
-        R_tip, p_tip = self.physics.tip_pose()
-        e_rot, e_pos, rotvec, dpos = _pose_error(R_tip, p_tip, self._target_pose)
-        f_rot, f_pos, _, _ = _pose_error(R_tip, p_tip, self._family_pose)
-        return {
-            "tensions": tensions,
-            "torque": self.actuation.spindle_torques(tensions, self._G_hw),
-            "e_rot": e_rot,
-            "e_pos": e_pos,
-            "rotvec": rotvec,
-            "dpos": dpos,
-            "f_rot": f_rot,
-            "f_pos": f_pos,
+    def _outcome(self, a: np.ndarray, at_limit: np.ndarray) -> tuple[np.ndarray, float, dict]:
+        """Observation, reward and info of the current state after action `a`, reading the physics once."""
+        ph = self.physics
+        tensions = ph.cable_tensions()
+        torque = self._drum * (tensions @ self._G_hw)  # = actuation.spindle_torques(tensions, G_hw)
+        (e_rot, e_pos, errors), (f_rot, f_pos, _) = _pose_errors(*ph.tip_pose_view(), self._tip_refs)
+        # Reward terms (the class docstring); the torque excess summed in order, as np.sum does.
+        w_rot, w_pos, w_effort, w_torque, w_success = self._weights
+        max_torque = self._max_torque
+        success = e_rot < self._success_rot and e_pos < self._success_pos
+        terms = {
+            "reward_orientation": -w_rot * e_rot,
+            "reward_position": -w_pos * e_pos,
+            "reward_effort": -w_effort * float(a @ a) / a.size,
+            "reward_torque": -w_torque * sum([max(abs(t) - max_torque, 0.0) for t in torque.tolist()]),
+            "reward_success": w_success * float(success),
         }
-
-    def _terms(self, a: np.ndarray, m: dict[str, Any]) -> dict[str, float]:
-        w = self.config.reward
-        over = np.maximum(np.abs(m["torque"]) - self._max_torque, 0.0)
-        return {
-            "reward_orientation": -w.orientation * m["e_rot"],
-            "reward_position": -w.position * m["e_pos"],
-            "reward_effort": -w.effort * float(a @ a) / a.size,
-            "reward_torque": -w.torque * float(np.sum(over)),
-            "reward_success": w.success * float(self._success(m)),
-        }
-
-    def _success(self, m: dict[str, Any]) -> bool:
-        return bool(m["e_rot"] < self.config.success_orientation and m["e_pos"] < self.config.success_position)
-
-    def _info(self, terms: dict[str, float], m: dict[str, Any], at_limit: np.ndarray | None = None) -> dict:
-        max_tension = float(np.max(m["tensions"]))
-        return {
+        reward = float(sum(terms.values()))
+        max_tension = float(tensions.max())
+        info = {
             **terms,
-            "tip_orientation_error": m["e_rot"],
-            "tip_position_error": m["e_pos"],
-            "family_orientation_error": m["f_rot"],
-            "family_position_error": m["f_pos"],
-            "motor_torque": m["torque"],
-            "is_success": self._success(m),
+            "tip_orientation_error": e_rot,
+            "tip_position_error": e_pos,
+            "family_orientation_error": f_rot,
+            "family_position_error": f_pos,
+            "motor_torque": torque,
+            "is_success": success,
             "diverged": False,
-            "overload": max_tension > self.spine_cfg.tension_limit,
+            "overload": max_tension > self._tension_limit,
             "max_tension": max_tension,
             "spindle_angles": self._phi.copy(),
-            "spindle_at_limit": np.zeros(4, bool) if at_limit is None else at_limit,
+            "spindle_at_limit": at_limit,
             "target": self._target.copy(),
         }
-
-    def _observation(self, m: dict[str, Any]) -> np.ndarray:
-        ph = self.physics
-        qpos, qvel = ph.free_joint_state()  # (n-1, 7), (n-1, 6)
-        out = self._obs_buffer
-        per = out[: self._n_move * 13].reshape(self._n_move, 13)
-        per[:, 0:3] = qpos[:, :3] - ph.base_pos  # the base is upright at the origin (checked at init)
-        per[:, 3:7] = qpos[:, 3:] * np.where(qpos[:, 3:4] < 0, -1.0, 1.0)
-        per[:, 7:13] = qvel
-        k = self._n_move * 13
+        # Observation (the class docstring's layout); the target and its spindle angles were written at reset.
+        out, per, k = self._obs_buffer, self._obs_per, 13 * self._n_move
+        per[:, 0:7] = self._qpos_view  # free joints (n-1, 7); the base is upright at the origin (checked at init)
+        per[:, 7:13] = self._qvel_view  # (n-1, 6)
+        if self._base_offset:
+            per[:, 0:3] -= ph.base_pos
+        if per[:, 3].min() < 0.0:
+            per[per[:, 3] < 0.0, 3:7] *= -1.0  # quaternion sign: w >= 0
         out[k : k + 4] = self._phi
-        out[k + 4 : k + 7] = self._target
-        out[k + 7 : k + 11] = self._target_phi
-        out[k + 11 : k + 14] = m["rotvec"]
-        out[k + 14 : k + 17] = m["dpos"]
-        if self.config.observe_tensions:
-            out[k + 17 :] = m["tensions"]
-        noise = self.config.randomization.observation_noise
+        out[k + 11 : k + 17] = errors  # rotation vector, position difference
+        if self._observe_tensions:
+            out[k + 17 :] = tensions
+        noise = self._observation_noise
         if noise:
-            return (out + self.np_random.normal(0.0, noise, out.shape)).astype(np.float32)
-        return out.astype(np.float32)
+            obs = (out + self.np_random.normal(0.0, noise, out.shape)).astype(np.float32)
+        else:
+            obs = out.astype(np.float32)
+        self._last_obs = obs
+        return obs, reward, info
 
     def render(self):
         if self.render_mode != "rgb_array":
@@ -393,6 +404,33 @@ class UltraSpineEnv(gym.Env):
     def target(self) -> np.ndarray:
         """The episode's target (theta_x, theta_y, psi) [rad per gap]."""
         return self._target.copy()
+
+
+def _pose_errors(R_tip: np.ndarray, p_tip: np.ndarray, refs: tuple[np.ndarray, np.ndarray]):
+    """`_pose_error` against two top-vertebra references at once, refs = (R (2, 3, 3), p (2, 3), p as lists), in
+    scalar code after one matrix product: ((angle, distance, rotation vector + position difference as a
+    list of 6), the same for the second reference)."""
+    out = []
+    px, py, pz = p_tip.tolist()
+    for E, (qx, qy, qz) in zip((refs[0] @ R_tip.T).tolist(), refs[2]):
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = E
+        dx, dy, dz = qx - px, qy - py, qz - pz
+        # rotations.log_map, inline
+        angle = math.acos(min(1.0, max(-1.0, (r00 + r11 + r22 - 1.0) / 2.0)))
+        if angle < 1e-7:
+            scale = 0.5
+        elif math.pi - angle < 1e-6:
+            scale = None
+        else:
+            scale = angle / (2.0 * math.sin(angle))
+        if scale is None:
+            rx, ry, rz = log_map(np.array(E)).tolist()
+        else:
+            rx, ry, rz = (r21 - r12) * scale, (r02 - r20) * scale, (r10 - r01) * scale
+        out.append(
+            (math.sqrt(rx * rx + ry * ry + rz * rz), math.sqrt(dx * dx + dy * dy + dz * dz), [rx, ry, rz, dx, dy, dz])
+        )
+    return out
 
 
 def _pose_error(R_tip: np.ndarray, p_tip: np.ndarray, reference: tuple[np.ndarray, np.ndarray]):

@@ -5,6 +5,8 @@ Ids and addresses are resolved by name once, at construction.
 
 from __future__ import annotations
 
+import math
+
 import mujoco
 import numpy as np
 
@@ -38,6 +40,20 @@ class SpinePhysics:
         self.qvel_adr = np.array([m.jnt_dofadr[j] for j in joints])
         self._qpos_idx = (self.qpos_adr[:, None] + np.arange(7)).ravel()
         self._qvel_idx = (self.qvel_adr[:, None] + np.arange(6)).ravel()
+        # Index arrays that are a contiguous run become slices (views, and faster to read).
+        self._qpos_sel = _as_slice(self._qpos_idx)
+        self._qvel_sel = _as_slice(self._qvel_idx)
+        self._actuator_sel = _as_slice(self.actuator_ids)
+        self._tip_body = int(self.body_ids[-1])
+        self._warning_number = self.data.warning.number  # a view of the counters of every warning
+        # Views into the data for the per-step readers (the data's arrays never move).
+        d = self.data
+        self._tip_R, self._tip_p = d.xmat[self._tip_body].reshape(3, 3), d.xpos[self._tip_body]
+        self._tip_R.flags.writeable = self._tip_p.flags.writeable = False
+        self._actuator_force = d.actuator_force[self._actuator_sel]  # a view where the ids are a run
+        self._instability = tuple(int(k) for k in _INSTABILITY_WARNINGS)
+        # (qpos, qvel) whose position and velocity stages are in `data` (see `advance`), or None.
+        self._staged: tuple[bytes, bytes] | None = None
         self.site_ids = np.array(
             [[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, site_name(i, j)) for j in range(4)] for i in range(n)]
         )
@@ -79,7 +95,7 @@ class SpinePhysics:
 
     def cable_tensions(self) -> np.ndarray:
         """Tension of every cable [N]: K (L - L0) + b dL/dt where positive, exactly 0 when slack."""
-        return -self.data.actuator_force[self.actuator_ids]
+        return -self._actuator_force
 
     def rest_lengths(self) -> np.ndarray:
         """Rest length L0 of every cable [m]."""
@@ -87,7 +103,7 @@ class SpinePhysics:
 
     def set_rest_lengths(self, rest_lengths: np.ndarray) -> None:
         """Set every cable's rest length L0 [m]."""
-        self.data.ctrl[self.actuator_ids] = rest_lengths
+        self.data.ctrl[self._actuator_sel] = rest_lengths
 
     def set_cable_stiffness(self, stiffness: np.ndarray) -> None:
         """Set every cable's spring constant K [N/m] (scalar or per cable)."""
@@ -106,6 +122,7 @@ class SpinePhysics:
         ids = self.body_ids[1:]
         self.model.body_mass[ids] = self.default_mass[1:] * s
         self.model.body_inertia[ids] = self.default_inertia[1:] * s[:, None]
+        self._staged = None  # the mass matrix of the position stage changes
 
     # --- vertebrae ---
     def vertebra_poses(self) -> tuple[np.ndarray, np.ndarray]:
@@ -122,12 +139,16 @@ class SpinePhysics:
     def tip_pose(self) -> tuple[np.ndarray, np.ndarray]:
         """Rotation (3, 3) and centroid (3,) [m] of the top vertebra, world frame (as of the last
         forward pass)."""
-        b = self.body_ids[-1]
-        return self.data.xmat[b].reshape(3, 3).copy(), self.data.xpos[b].copy()
+        R, p = self.tip_pose_view()
+        return R.copy(), p.copy()
+
+    def tip_pose_view(self) -> tuple[np.ndarray, np.ndarray]:
+        """`tip_pose` as read-only views into the MuJoCo data (valid until the next step or forward)."""
+        return self._tip_R, self._tip_p
 
     def free_joint_state(self) -> tuple[np.ndarray, np.ndarray]:
         """Free-joint positions (n-1, 7) [m, quaternion] and velocities (n-1, 6) [m/s world, rad/s body]."""
-        return self.data.qpos[self._qpos_idx].reshape(-1, 7), self.data.qvel[self._qvel_idx].reshape(-1, 6)
+        return self.data.qpos[self._qpos_sel].reshape(-1, 7), self.data.qvel[self._qvel_sel].reshape(-1, 6)
 
     def vertebra_quaternions(self) -> np.ndarray:
         """Unit quaternions (w, x, y, z) of the moving vertebrae, (n-1, 4)."""
@@ -160,10 +181,36 @@ class SpinePhysics:
     def forward(self) -> None:
         """Recompute every derived quantity (lengths, tensions, site positions) for the current state."""
         mujoco.mj_forward(self.model, self.data)
+        self._stage_done()
 
     def step(self, n: int = 1) -> None:
         """Advance the simulation by `n` timesteps."""
         mujoco.mj_step(self.model, self.data, n)
+
+    def advance(self, n: int = 1) -> None:
+        """Advance by `n` timesteps and leave every derived quantity current: the same as `step(n)`
+        then `forward()`, bit for bit, but without the extra forward pass.
+
+        MuJoCo's step is `mj_step1` (position and velocity stages) then `mj_step2` (actuation,
+        acceleration, integration). The forward pass at the end of one call is the first half of the
+        next call's first step, so only `mj_step2` is left to do then; that holds while qpos and qvel
+        are what that pass saw (checked) and the model's masses are unchanged (`set_vertebra_masses`
+        starts over). Any other change to the model between calls must be followed by `forward()`.
+        """
+        m, d = self.model, self.data
+        staged = self._staged
+        if staged is not None and staged[0] == d.qpos.tobytes() and staged[1] == d.qvel.tobytes():
+            mujoco.mj_step2(m, d)
+            n -= 1
+        if n > 0:
+            mujoco.mj_step(m, d, n)
+        mujoco.mj_step1(m, d)
+        mujoco.mj_fwdActuation(m, d)  # actuator forces (cable tensions) of the new state, as forward()
+        self._stage_done()
+
+    def _stage_done(self) -> None:
+        d = self.data
+        self._staged = (d.qpos.tobytes(), d.qvel.tobytes())
 
     def reset(self) -> None:
         """Reset the MuJoCo data to the model's upright pose, at rest (rest lengths kept)."""
@@ -174,10 +221,21 @@ class SpinePhysics:
 
     def state_is_finite(self) -> bool:
         """True when positions and velocities are all finite."""
-        return bool(np.isfinite(self.data.qpos).all() and np.isfinite(self.data.qvel).all())
+        qpos, qvel = self.data.qpos, self.data.qvel
+        if math.isfinite(qpos.sum() + qvel.sum()):  # finite entries sum to a finite number unless near 1e308
+            return True
+        return bool(np.isfinite(qpos).all() and np.isfinite(qvel).all())
 
     def has_warning(self) -> bool:
         """True when MuJoCo met a non-finite or huge position, velocity or acceleration since the last
         reset (it then resets the data itself, so the state may look fine afterwards)."""
-        w = self.data.warning
-        return bool(sum(w[k].number for k in _INSTABILITY_WARNINGS) > 0)
+        n = self._warning_number
+        return any(n[k] for k in self._instability)
+
+
+def _as_slice(idx: np.ndarray) -> slice | np.ndarray:
+    """`slice(a, b)` when `idx` is the run a, a+1, ..., b-1; else `idx` itself."""
+    idx = np.asarray(idx)
+    if len(idx) and np.array_equal(idx, np.arange(idx[0], idx[0] + len(idx))):
+        return slice(int(idx[0]), int(idx[0]) + len(idx))
+    return idx

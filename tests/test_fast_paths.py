@@ -1,0 +1,76 @@
+"""The fast paths of the statics, physics and env against the plain computations they replace."""
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+import pytest
+
+import ultra_spine_env  # noqa: F401  (registers the ids)
+from ultra_spine_env.env import _pose_error, _pose_errors
+from ultra_spine_env.geometry import pose_family
+from ultra_spine_env.rotations import exp_map
+from ultra_spine_env.statics import ForwardStatics, InverseStatics, _exp_rows
+
+
+@pytest.mark.parametrize("cable_model", ["segmented", "routed"])
+def test_analytic_jacobian_matches_finite_differences(paper_cfg, cable_model):
+    fs = ForwardStatics(paper_cfg, cable_model)
+    sol = InverseStatics(paper_cfg, cable_model, "exact").solve(0.1, -0.05, 0.03)
+    rng = np.random.default_rng(0)
+    n_c = len(sol.rest_lengths)
+    stiffness = paper_cfg.stiffness * (1 + rng.uniform(-0.1, 0.1, n_c))
+    mass = paper_cfg.mass * (1 + rng.uniform(-0.1, 0.1, paper_cfg.n_vertebrae - 1))
+    upright = fs.neutral()
+    cases = [
+        (sol.R, sol.p, sol.rest_lengths, None, None),  # at an equilibrium
+        (*upright, sol.rest_lengths, None, None),  # away from it
+        (sol.R, sol.p, sol.rest_lengths + 0.01 * rng.standard_normal(n_c), stiffness, mass),  # some cables slack
+    ]
+    for R, p, rest, k, m in cases:
+        r, J = fs.residual_jacobian(R, p, rest, k, m)
+        np.testing.assert_allclose(r, fs.residual(R, p, rest, k, m).ravel(), rtol=0, atol=1e-11)
+        J_fd = fs.jacobian_fd(R, p, rest, k, m)
+        assert np.abs(J - J_fd).max() < 1e-8 * np.abs(J).max()
+
+
+def test_exp_rows_equals_exp_map():
+    rng = np.random.default_rng(1)
+    for scale in (0.0, 1e-12, 1e-5, 1e-3, 0.3, 2.0):
+        r = rng.standard_normal((4, 3)) * scale
+        np.testing.assert_allclose(_exp_rows(r), exp_map(r), rtol=0, atol=1e-15)
+
+
+@pytest.mark.parametrize("env_id", list(ultra_spine_env.ENV_IDS))
+def test_advance_is_step_then_forward_bit_for_bit(env_id):
+    env = gym.make(env_id).unwrapped
+    env.reset(seed=0, options={"start": "ik"})
+    ph = env.physics
+    m = ph.model
+    ref = mujoco.MjData(m)
+    mujoco.mj_copyData(ref, m, ph.data)
+    rng = np.random.default_rng(0)
+    rest = ph.rest_lengths()
+    for k in range(40):
+        if k == 20:  # a change of the state between calls: advance must start over
+            ref.qvel[1] = ph.data.qvel[1] = 0.01
+        ctrl = rest + rng.normal(0.0, 0.002, rest.shape)
+        ref.ctrl[ph.actuator_ids] = ctrl
+        mujoco.mj_step(m, ref, env.n_substeps)
+        mujoco.mj_forward(m, ref)
+        ph.set_rest_lengths(ctrl)
+        ph.advance(env.n_substeps)
+        for field in ("qpos", "qvel", "actuator_force", "ten_length", "xpos", "xmat", "site_xpos", "time"):
+            np.testing.assert_array_equal(getattr(ph.data, field), getattr(ref, field), err_msg=field)
+
+
+def test_pose_errors_equal_pose_error():
+    rng = np.random.default_rng(2)
+    for _ in range(50):
+        R, p = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
+        R2, p2 = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
+        R3, p3 = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
+        refs = (np.stack([R2[-1], R3[-1]]), np.stack([p2[-1], p3[-1]]), [p2[-1].tolist(), p3[-1].tolist()])
+        for (angle, dist, vec), ref in zip(_pose_errors(R[-1], p[-1], refs), ((R2, p2), (R3, p3))):
+            a, d, rotvec, dpos = _pose_error(R[-1], p[-1], ref)
+            assert vec == rotvec.tolist() + dpos.tolist()  # bit for bit: they enter the observation
+            assert angle == pytest.approx(a, rel=1e-15, abs=1e-18) and dist == pytest.approx(d, rel=1e-15)
