@@ -1,0 +1,239 @@
+"""`ultra-spine evaluate`: paired, seeded, headless evaluation of policies and baselines.
+
+    ultra-spine evaluate --policy agents/pretrained/bend/model.zip --controller ik_open_loop,ik_feedback \\
+        --episodes 100 --json eval.json --csv eval.csv --plot eval.png --workers 2
+
+Every controller meets the same targets, start states and hardware draws (episode i is reset with
+seed + i), so the results are paired. Per controller it reports the success rate; mean, median and
+95th percentile of the final tip orientation and position errors; settling time; peak motor torque;
+peak cable tension; and the episodes that diverged. Nothing is rendered (no display or GL needed).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from agents.evaluation import (
+    EVAL_SEED,
+    ControllerSpec,
+    evaluate_many,
+    evaluation_report,
+    plot_errors,
+    write_csv,
+)
+from ultra_spine_env import ENV_IDS
+from ultra_spine_env.errors import UltraSpineError
+
+DEFAULT_ENV = "UltraSpine/Bend-v0"
+PLOT_SUFFIXES = (".png", ".pdf", ".svg")
+
+
+def add_common_arguments(p: argparse.ArgumentParser, episodes: int) -> None:
+    """The controller, env and seed flags shared by `evaluate` and `record`."""
+    from agents.baselines import BASELINES
+
+    p.add_argument(
+        "--policy",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="an SB3 model zip (or its run folder), with vecnormalize.pkl beside it if it was trained with "
+        "normalised observations; repeatable",
+    )
+    p.add_argument(
+        "--controller",
+        action="append",
+        default=[],
+        metavar="NAME",
+        help=f"a baseline: {', '.join(sorted(BASELINES))}; repeatable or a comma list (a,b)",
+    )
+    p.add_argument("--env", default=DEFAULT_ENV, help=f"env id (default: {DEFAULT_ENV}; one of {', '.join(ENV_IDS)})")
+    p.add_argument(
+        "--env-kwargs",
+        default="{}",
+        metavar="JSON",
+        help='keyword arguments for gym.make as a JSON object, e.g. \'{"randomization": {"gear_ratio_error": 0.1}}\'',
+    )
+    p.add_argument("--episodes", type=int, default=episodes, help=f"episodes per controller (default: {episodes})")
+    p.add_argument(
+        "--seed", type=int, default=EVAL_SEED, help=f"episode i is reset with seed + i (default: {EVAL_SEED})"
+    )
+
+
+def fail(command: str, message: str) -> SystemExit:
+    """The exit of a bad command line: `ultra-spine <command>: <message>` on stderr, status 2."""
+    print(f"ultra-spine {command}: {message}", file=sys.stderr)
+    return SystemExit(2)
+
+
+def parse_env_kwargs(command: str, text: str) -> dict[str, Any]:
+    """The --env-kwargs JSON object."""
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as err:
+        raise fail(command, f"--env-kwargs {text!r} is not valid JSON: {err}") from None
+    if not isinstance(value, dict):
+        raise fail(command, f"--env-kwargs {text!r} must be a JSON object ({{...}}), got {type(value).__name__}")
+    return value
+
+
+def make_env(command: str, env_id: str, env_kwargs: dict[str, Any], env_kwargs_text: str):
+    """`gym.make(env_id, **env_kwargs)`, with errors that name the flag at fault."""
+    import gymnasium as gym
+
+    if env_id not in ENV_IDS:
+        raise fail(command, f"--env {env_id!r} is not an env id; expected one of {', '.join(ENV_IDS)}")
+    try:
+        return gym.make(env_id, **env_kwargs)
+    except (UltraSpineError, TypeError, ValueError) as err:
+        raise fail(command, f"--env-kwargs {env_kwargs_text!r}: {type(err).__name__}: {err}") from None
+
+
+def parse_controllers(command: str, controllers: Sequence[str], policies: Sequence[str]) -> list[ControllerSpec]:
+    """Specs for every --policy then every --controller (comma lists split), checked, with unique labels."""
+    from agents.baselines import BASELINES
+
+    specs = []
+    for path in policies:
+        p = Path(path)
+        if not (p.is_file() or (p.is_dir() and (p / "model.zip").is_file())):
+            raise fail(command, f"--policy {path!r}: no such file (an SB3 model zip, or a folder with model.zip)")
+        specs.append(ControllerSpec("policy", str(p / "model.zip" if p.is_dir() else p)))
+    for item in controllers:
+        for name in (n.strip() for n in item.split(",")):
+            if name not in BASELINES:
+                raise fail(
+                    command, f"--controller {name!r} is not a controller; expected one of {', '.join(BASELINES)}"
+                )
+            specs.append(ControllerSpec("baseline", name))
+    if not specs:
+        raise fail(command, "give at least one --policy PATH or --controller NAME")
+    labels: dict[str, int] = {}
+    unique = []
+    for s in specs:  # two policies in folders of the same name: policy, policy_2
+        n = labels[s.label] = labels.get(s.label, 0) + 1
+        unique.append(s if n == 1 else ControllerSpec(s.kind, s.source, f"{s.label}_{n}"))
+    return unique
+
+
+def build_controllers(command: str, specs: Sequence[ControllerSpec], env) -> list:
+    """Build each spec for `env` once here, so a bad policy fails before any episode runs."""
+    out = []
+    for s in specs:
+        try:
+            out.append(s.build(env))
+        except UltraSpineError as err:
+            raise fail(command, f"--policy {s.source!r}: {err}") from None
+    return out
+
+
+def add_parser(subparsers: argparse._SubParsersAction) -> None:
+    """The `evaluate` subcommand."""
+    p = subparsers.add_parser(
+        "evaluate",
+        help="paired seeded evaluation of policies and baselines (headless)",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    add_common_arguments(p, episodes=20)
+    p.add_argument(
+        "--json", metavar="FILE", help="write the report (setup, summaries, every episode) as JSON; - = stdout"
+    )
+    p.add_argument("--csv", metavar="FILE", help="write one row per controller and episode")
+    p.add_argument("--plot", metavar="FILE.png", help="plot the error distributions side by side (.png, .pdf, .svg)")
+    p.add_argument("--workers", type=int, default=1, help="processes to split the episodes over (default: 1)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `ultra-spine evaluate`."""
+    cmd = "evaluate"
+    if args.episodes < 1:
+        raise fail(cmd, f"--episodes {args.episodes} must be at least 1")
+    if args.workers < 1:
+        raise fail(cmd, f"--workers {args.workers} must be at least 1")
+    if args.plot and Path(args.plot).suffix.lower() not in PLOT_SUFFIXES:
+        raise fail(cmd, f"--plot {args.plot!r} must end in one of {', '.join(PLOT_SUFFIXES)}")
+    for flag in ("json", "csv", "plot"):
+        value = getattr(args, flag)
+        if value and value != "-" and not Path(value).resolve().parent.is_dir():
+            raise fail(cmd, f"--{flag} {value!r}: folder {str(Path(value).parent)!r} does not exist")
+    env_kwargs = parse_env_kwargs(cmd, args.env_kwargs)
+    specs = parse_controllers(cmd, args.controller, args.policy)
+    env = make_env(cmd, args.env, env_kwargs, args.env_kwargs)
+    build_controllers(cmd, specs, env)
+    config = env.unwrapped.config
+    env.close()
+
+    from tqdm import tqdm
+
+    total = args.episodes * len(specs)
+    with tqdm(total=total, desc="evaluate", unit="episode", disable=args.no_progress, file=sys.stderr) as bar:
+        evaluations = evaluate_many(
+            specs, args.env, args.episodes, args.seed, env_kwargs, bar.update, workers=args.workers
+        )
+    sources = {s.label: s.source for s in specs}
+    report = evaluation_report(evaluations, args.env, args.seed, env_kwargs, sources)
+    report["success_thresholds"] = {
+        "orientation_rad": config.success_orientation,
+        "position_m": config.success_position,
+    }
+    if args.json == "-":
+        print(json.dumps(report, indent=2))
+    else:
+        print(format_table(report))
+    if args.json and args.json != "-":
+        Path(args.json).write_text(json.dumps(report, indent=2) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    if args.csv:
+        write_csv(evaluations, args.csv)
+        print(f"wrote {args.csv}", file=sys.stderr)
+    if args.plot:
+        kw = f"\nenv_kwargs {json.dumps(env_kwargs)}" if env_kwargs else ""
+        plot_errors(
+            evaluations,
+            args.plot,
+            success_orientation=config.success_orientation,
+            success_position=config.success_position,
+            title=f"{args.env}: {args.episodes} paired episodes from seed {args.seed}{kw}",
+        )
+        print(f"wrote {args.plot}", file=sys.stderr)
+    return 0
+
+
+def format_table(report: dict[str, Any]) -> str:
+    """A Markdown table of the report's summaries: errors in mrad and mm, times in s."""
+
+    def f(x: float | None, scale: float = 1.0, digits: int = 1) -> str:
+        return "-" if x is None else f"{x * scale:.{digits}f}"
+
+    def triple(d: dict, scale: float) -> str:
+        return " / ".join(f(d[k], scale) for k in ("mean", "median", "p95"))
+
+    header = (
+        "| controller | success | orientation error [mrad] mean / median / p95 "
+        "| position error [mm] mean / median / p95 | settling time [s] mean (settled) "
+        "| peak motor torque [N m] | peak cable tension [N] | diverged |"
+    )
+    lines = [
+        f"{report['env_id']}, {report['episodes']} paired episodes from seed {report['seed']}"
+        + (f", env_kwargs {json.dumps(report['env_kwargs'])}" if report["env_kwargs"] else ""),
+        "",
+        header,
+        "|" + "---|" * 8,
+    ]
+    for label, c in report["controllers"].items():
+        s = c["summary"]
+        settle = s["settling_time_s"]
+        lines.append(
+            f"| {label} | {s['success_rate']:.0%} | {triple(s['orientation_error_rad'], 1e3)} "
+            f"| {triple(s['position_error_m'], 1e3)} | {f(settle['mean'], digits=2)} ({settle['settled_episodes']}) "
+            f"| {s['peak_motor_torque_Nm']:.2f} | {s['peak_tension_N']:.1f} | {s['diverged']} |"
+        )
+    return "\n".join(lines)
