@@ -185,20 +185,20 @@ def test_policy_for_another_observation_space(tiny_policy, capsys):
     assert "--policy" in err and re.search(r"observes shape \(\d+,\), the env .* gives \(\d+,\)", err)
 
 
-def test_a_policy_trained_on_spindle_offsets_is_wrapped(tiny_policy, tmp_path):
-    """A run folder whose config.yml says `action_mode: offset` gets its actions turned into speeds."""
-    wrappers = pytest.importorskip("agents.wrappers")
-    import shutil
+def test_a_policy_inside_an_action_wrapper_is_checked_through_it(tiny_policy, monkeypatch):
+    """load_policy may return a wrapper of the SB3 policy (e.g. for spindle-offset actions)."""
+    import agents.evaluation as evaluation
 
-    import yaml
+    class Wrapped:
+        def __init__(self, policy):
+            self.policy = policy
 
-    for name in ("model.zip", "vecnormalize.pkl"):
-        shutil.copy(tiny_policy.with_name(name), tmp_path / name)
-    (tmp_path / "config.yml").write_text(yaml.safe_dump({ENV: {"action_mode": "offset", "max_offset": 0.2}}))
-    env = gym.make(ENV)
-    ctrl = ControllerSpec("policy", str(tmp_path / "model.zip")).build(env)
-    assert isinstance(ctrl, wrappers.OffsetController) and ctrl.max_offset == 0.2
-    obs, _ = env.reset(seed=0)
-    action, _ = ctrl.predict(obs)
-    assert action.shape == (4,) and env.action_space.contains(action)
-    assert isinstance(ControllerSpec("policy", str(tiny_policy)).build(env), type(load_policy(tiny_policy)))
+        def predict(self, observation, state=None, episode_start=None, deterministic=True):
+            return self.policy.predict(observation, state, episode_start, deterministic)
+
+    plain = evaluation.load_policy
+    monkeypatch.setattr(evaluation, "load_policy", lambda path: Wrapped(plain(path)))
+    ctrl = ControllerSpec("policy", str(tiny_policy)).build(gym.make(ENV))
+    assert isinstance(ctrl, Wrapped) and ctrl.name == "tiny_policy"
+    with pytest.raises(evaluation.CheckpointError, match="observes shape"):
+        ControllerSpec("policy", str(tiny_policy)).build(gym.make(ENV, observe_tensions=True))
