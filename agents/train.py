@@ -75,6 +75,15 @@ class TrainConfig:
     eval_episodes: int = spec("episodes per evaluation", lo=1, hi=10000, default=10)
     checkpoint_freq: int = spec("env steps between checkpoints", lo=1, hi=1e9, default=10000)
     final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000, default=50)
+    action_mode: str = spec(
+        "what the policy's action is: the env's spindle speeds, or a spindle angle offset "
+        "around the target's nominal angles (agents/wrappers.py)",
+        choices=("speed", "offset"),
+        default="speed",
+    )
+    max_offset: float = spec(
+        "largest spindle angle offset of action_mode offset [rad]", lo=0.0, lo_open=True, hi=3.0, default=0.3
+    )
     seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
     torch_threads: int = spec("torch threads", lo=1, hi=64, default=1)
 
@@ -116,11 +125,16 @@ class TrainConfig:
             raise ConfigError(
                 f"net_arch must be a list of layer sizes (1..4096), got {net_arch!r}", key="policy_kwargs.net_arch"
             )
-        unknown = set(self.policy_kwargs) - {"net_arch"}
+        unknown = set(self.policy_kwargs) - {"net_arch", "log_std_init"}
         if unknown:
             raise ConfigError(
-                f"unsupported policy_kwargs {sorted(unknown)}; supported: ['net_arch']", key="policy_kwargs"
+                f"unsupported policy_kwargs {sorted(unknown)}; supported: ['log_std_init', 'net_arch']",
+                key="policy_kwargs",
             )
+        log_std = self.policy_kwargs.get("log_std_init", 0.0)
+        if isinstance(log_std, bool) or not isinstance(log_std, (int, float)) or not -10 <= log_std <= 2:
+            raise ConfigError(f"log_std_init must be a number in [-10, 2], got {log_std!r}",
+                              key="policy_kwargs.log_std_init")
         load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
 
     def to_file_dict(self) -> dict:
@@ -191,6 +205,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
 
     vec_cls = SubprocVecEnv if (subproc and n_envs > 1) else DummyVecEnv
     kwargs = {"start_method": "fork"} if vec_cls is SubprocVecEnv else None
+    wrapper, wrapper_kwargs = None, None
+    if cfg.action_mode == "offset":
+        from agents.wrappers import SpindleOffsetAction
+
+        wrapper, wrapper_kwargs = SpindleOffsetAction, {"max_offset": cfg.max_offset}
     return sb3_make_vec_env(
         cfg.env_id,
         n_envs=n_envs,
@@ -200,6 +219,8 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
         vec_env_cls=vec_cls,
         vec_env_kwargs=kwargs,
         monitor_kwargs={"info_keywords": ("is_success",)},
+        wrapper_class=wrapper,
+        wrapper_kwargs=wrapper_kwargs,
     )
 
 

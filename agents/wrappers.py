@@ -1,0 +1,75 @@
+"""Training-side action wrappers: what the policy's action means, if not the env's spindle speeds.
+
+`SpindleOffsetAction` (config `action_mode: offset`): the policy outputs a correction of the spindle
+angles, a * max_offset [rad], around the target's nominal angles phi* (observed); the wrapper drives
+the spindles there at full speed with the env's own speed actions. The policy then learns only the
+compensation of the mismatch, not how to drive a spindle. `OffsetController` turns a policy trained
+so into a controller of the plain env (for evaluation and recording).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from agents.baselines import ObsLayout
+
+#: Largest spindle angle correction [rad] of `SpindleOffsetAction` by default.
+MAX_OFFSET = 0.3
+
+
+def offset_to_speed(
+    obs: np.ndarray, action: np.ndarray, layout: ObsLayout, max_step: float, max_offset: float = MAX_OFFSET
+) -> np.ndarray:
+    """Speed commands (..., 4) that drive the spindles toward phi* + action * max_offset [rad]."""
+    obs = np.asarray(obs, dtype=np.float64)
+    cmd = obs[..., layout.target_spindles] + np.clip(action, -1.0, 1.0) * max_offset
+    return np.clip((cmd - obs[..., layout.spindles]) / max_step, -1.0, 1.0).astype(np.float32)
+
+
+class SpindleOffsetAction(gym.Wrapper):
+    """Action a in [-1, 1]^4: drive the spindles toward phi* + a * max_offset [rad] at full speed."""
+
+    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
+        super().__init__(env)
+        u = env.unwrapped
+        self.layout = ObsLayout(u.spine_cfg.n_vertebrae)
+        self.max_step = u.actuation.layout.motor.max_speed * u.dt  # [rad] per step
+        self.max_offset = max_offset
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        speed = offset_to_speed(self._obs, action, self.layout, self.max_step, self.max_offset)
+        obs, reward, terminated, truncated, info = self.env.step(speed)
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+class OffsetController:
+    """A policy trained through `SpindleOffsetAction`, as a controller of the plain env."""
+
+    def __init__(self, policy, env_config, max_offset: float = MAX_OFFSET):
+        from ultra_spine_env.actuation import load_layout
+        from ultra_spine_env.config import load_spine_config
+
+        self.policy = policy
+        self.name = getattr(policy, "name", "policy")
+        spine = load_spine_config(env_config.spine)
+        self.layout = ObsLayout(spine.n_vertebrae)
+        self.max_step = load_layout(env_config.layout).motor.max_speed * env_config.control_dt
+        self.max_offset = max_offset
+
+    def reset(self) -> None:
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        action, state = self.policy.predict(observation, state, episode_start, deterministic)
+        return offset_to_speed(observation, action, self.layout, self.max_step, self.max_offset), state
