@@ -1,0 +1,65 @@
+import gymnasium as gym
+import numpy as np
+import yaml
+
+import ultra_spine_env  # noqa: F401
+from agents.baselines import make_baseline
+from agents.wrappers import OffsetController, SpindleOffsetAction
+
+
+def test_zero_offset_is_the_open_loop_baseline():
+    """A zero offset drives the spindles like ik_open_loop."""
+    kwargs = {"randomization": {"gear_ratio_error": 0.1}}
+    wrapped = SpindleOffsetAction(gym.make("UltraSpine/Bend-v0", **kwargs))
+    plain = gym.make("UltraSpine/Bend-v0", **kwargs)
+    baseline = make_baseline("ik_open_loop", plain)
+    o1, _ = wrapped.reset(seed=4)
+    o2, _ = plain.reset(seed=4)
+    for _ in range(100):
+        o1, r1, *_ = wrapped.step(np.zeros(4, np.float32))
+        o2, r2, *_ = plain.step(baseline.predict(o2)[0])
+        # The wrapper reads phi* from the float32 observation, the baseline computes it in float64.
+        np.testing.assert_allclose(o1, o2, rtol=1e-4, atol=1e-6)
+        assert abs(r1 - r2) < 1e-4
+
+
+def test_offset_moves_the_spindle_target():
+    env = SpindleOffsetAction(gym.make("UltraSpine/Bend-v0"), max_offset=0.3)
+    obs, _ = env.reset(seed=0, options={"target": (0.0, 0.0)})
+    for _ in range(40):
+        obs, *_ = env.step(np.array([1.0, -1.0, 0.5, 0.0], np.float32))
+    np.testing.assert_allclose(env.unwrapped.spindle_angles, [0.3, -0.3, 0.15, 0.0], atol=1e-9)
+
+
+class _Const:
+    name = "const"
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        return np.full(4, 0.5, np.float32), state
+
+
+def test_offset_controller_drives_the_plain_env():
+    env = gym.make("UltraSpine/Bend-v0")
+    ctrl = OffsetController(_Const(), env.unwrapped.config, max_offset=0.2)
+    obs, _ = env.reset(seed=0, options={"target": (0.0, 0.0)})
+    for _ in range(20):
+        action, _ = ctrl.predict(obs)
+        assert env.action_space.contains(action)
+        obs, *_ = env.step(action)
+    np.testing.assert_allclose(env.unwrapped.spindle_angles, 0.1, atol=1e-9)
+
+
+def test_load_policy_applies_the_action_mode(tmp_path):
+    from stable_baselines3 import PPO
+
+    from agents.evaluation import load_policy
+
+    model = PPO("MlpPolicy", gym.make("UltraSpine/Bend-v0"), n_steps=64, batch_size=32, device="cpu")
+    model.save(tmp_path / "model.zip")
+    assert not isinstance(load_policy(tmp_path / "model.zip"), OffsetController)
+    config = {"UltraSpine/Bend-v0": {"action_mode": "offset", "max_offset": 0.3, "env_kwargs": {}}}
+    (tmp_path / "config.yml").write_text(yaml.safe_dump(config))
+    policy = load_policy(tmp_path / "model.zip")
+    assert isinstance(policy, OffsetController)
+    obs, _ = gym.make("UltraSpine/Bend-v0").reset(seed=0)
+    assert policy.predict(obs)[0].shape == (4,)
