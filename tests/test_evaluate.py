@@ -169,6 +169,8 @@ def test_policy_labels():
         (["--controller", "zero", "--episodes", "0"], "--episodes 0 must be at least 1"),
         (["--controller", "zero", "--plot", "x.jpg"], "--plot 'x.jpg' must end in"),
         ([], "give at least one --policy PATH or --controller NAME"),
+        (["--controller", "zero", "--json", "no/such/dir/x.json"], "--json 'no/such/dir/x.json': folder"),
+        (["--controller", "zero", "--workers", "0"], "--workers 0 must be at least 1"),
     ],
 )
 def test_bad_input_names_the_flag_and_the_value(argv, message, capsys):

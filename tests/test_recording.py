@@ -177,6 +177,18 @@ def test_every_nth_episode_of_an_sb3_evaluation(tmp_path):
     assert data["/world/target/vertebra_4"]["episode"] == [0, 2]
 
 
+def test_paired_evaluation_records_every_nth_episode(tmp_path):
+    from agents.evaluation import ControllerSpec, evaluate
+
+    path = tmp_path / "eval.rrd"
+    spec = ControllerSpec("baseline", "zero")
+    summary, _ = evaluate(spec, ENV, 3, env_kwargs={"max_episode_steps": 8}, record_path=path, record_every=2)
+    assert summary["episodes"] == 3 and verify(path).returncode == 0
+    data = read_back(path)
+    assert data["/world/target/vertebra_4"]["episode"] == [0, 2]
+    assert "zero" in data["/description:static"]["TextDocument:text"][0][0]
+
+
 def test_one_file_per_episode(tmp_path):
     env = RecordRerun(gym.make(ENV, max_episode_steps=5), tmp_path / "ep_{episode:02d}.rrd", every=2)
     ctrl = make_baseline("zero", env)
