@@ -124,7 +124,24 @@ def load_policy(path: str | Path) -> SB3Policy:
             break
     policy = SB3Policy(model, obs_rms, clip_obs, eps)
     policy.name = path.stem if path.stem != "model" else path.parent.name
-    return policy
+    return _wrap_action_mode(policy, path)
+
+
+def _wrap_action_mode(policy, path: Path):
+    """Policies trained with `action_mode: offset` (config.yml beside the model) act through the wrapper."""
+    config = path.with_name("config.yml")
+    if not config.is_file():
+        return policy
+    import yaml
+
+    from agents.wrappers import OffsetController
+    from ultra_spine_env.env_config import load_env_config
+
+    ((env_id, body),) = yaml.safe_load(config.read_text()).items()
+    if body.get("action_mode", "speed") != "offset":
+        return policy
+    env_config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **body.get("env_kwargs", {}))
+    return OffsetController(policy, env_config, body.get("max_offset", 0.3))
 
 
 def run_episode(env: gym.Env, controller, seed: int) -> EpisodeResult:
