@@ -250,7 +250,7 @@ class UltraSpineEnv(gym.Env):
         start_pose = self.sample_target() if start == "ik" else None
         self._draw_hardware()
         ph = self.physics
-        ph.reset()
+        ph.reset(forward=False)  # set_vertebra_poses below runs the forward pass
         if start_pose is None:
             self._phi = np.zeros(4)
             init = self._neutral_pose
@@ -270,7 +270,7 @@ class UltraSpineEnv(gym.Env):
         k = 13 * self._n_move
         self._obs_buffer[k + 4 : k + 7] = self._target
         self._obs_buffer[k + 7 : k + 11] = self._target_phi
-        obs, _, info = self._outcome(np.zeros(4), np.zeros(4, bool))
+        obs, _, info = self._outcome([0.0] * 4, np.zeros(4, bool))
         return obs, info
 
     def _check_action(self, action: Any) -> list[float]:
@@ -319,31 +319,35 @@ class UltraSpineEnv(gym.Env):
                 "max_tension": float("nan"),
             }
             return self._last_obs.copy(), 0.0, True, False, info
-        obs, reward, info = self._outcome(np.array(a), at_limit)
+        obs, reward, info = self._outcome(a, at_limit)
         return obs, reward, info["overload"], False, info
 
     # --- pieces ---
-    def _outcome(self, a: np.ndarray, at_limit: np.ndarray) -> tuple[np.ndarray, float, dict]:
+    def _outcome(self, a: list[float], at_limit: np.ndarray) -> tuple[np.ndarray, float, dict]:
         """Observation, reward and info of the current state after action `a`, reading the physics once."""
         ph = self.physics
         tensions = ph.cable_tensions()
         torque = self._drum * (tensions @ self._G_hw)  # = actuation.spindle_torques(tensions, G_hw)
         (e_rot, e_pos, errors), (f_rot, f_pos, _) = _pose_errors(*ph.tip_pose_view(), self._tip_refs)
-        # Reward terms (the class docstring); the torque excess summed in order, as np.sum does.
+        # Reward terms (the class docstring), then the info; sums taken in order, as np.sum does.
         w_rot, w_pos, w_effort, w_torque, w_success = self._weights
         max_torque = self._max_torque
         success = e_rot < self._success_rot and e_pos < self._success_pos
-        terms = {
-            "reward_orientation": -w_rot * e_rot,
-            "reward_position": -w_pos * e_pos,
-            "reward_effort": -w_effort * float(a @ a) / a.size,
-            "reward_torque": -w_torque * sum([max(abs(t) - max_torque, 0.0) for t in torque.tolist()]),
-            "reward_success": w_success * float(success),
-        }
-        reward = float(sum(terms.values()))
+        terms = (
+            -w_rot * e_rot,
+            -w_pos * e_pos,
+            -w_effort * sum([u * u for u in a]) / len(a),
+            -w_torque * sum([max(abs(t) - max_torque, 0.0) for t in torque.tolist()]),
+            w_success * float(success),
+        )
+        reward = float(sum(terms))
         max_tension = float(tensions.max())
         info = {
-            **terms,
+            "reward_orientation": terms[0],
+            "reward_position": terms[1],
+            "reward_effort": terms[2],
+            "reward_torque": terms[3],
+            "reward_success": terms[4],
             "tip_orientation_error": e_rot,
             "tip_position_error": e_pos,
             "family_orientation_error": f_rot,

@@ -212,12 +212,15 @@ class SpinePhysics:
         d = self.data
         self._staged = (d.qpos.tobytes(), d.qvel.tobytes())
 
-    def reset(self) -> None:
-        """Reset the MuJoCo data to the model's upright pose, at rest (rest lengths kept)."""
+    def reset(self, forward: bool = True) -> None:
+        """Reset the MuJoCo data to the model's upright pose, at rest (rest lengths kept); then a forward
+        pass, unless `forward=False` (for a caller that sets the state and runs one itself)."""
         ctrl = self.data.ctrl.copy()
         mujoco.mj_resetData(self.model, self.data)
         self.data.ctrl[:] = ctrl
-        self.forward()
+        self._staged = None
+        if forward:
+            self.forward()
 
     def state_is_finite(self) -> bool:
         """True when positions and velocities are all finite."""
