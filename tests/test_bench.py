@@ -1,0 +1,57 @@
+"""`ultra-spine bench` runs every benchmark and reports every figure (no timing is asserted)."""
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parent.parent
+ENV_IDS = ("UltraSpine/Bend-v0", "UltraSpine/BendTwist-v0")
+
+
+def _positive(x) -> bool:
+    return isinstance(x, float) and math.isfinite(x) and x > 0
+
+
+def test_bench_runs_everything_with_tiny_budgets(tmp_path):
+    out = tmp_path / "bench.json"
+    cmd = [sys.executable, "-m", "agents.cli", "bench", "--seconds", "0.05", "--smoke", "--json", str(out)]
+    proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "| env_over_raw [Bend-v0] |" in proc.stdout  # the table
+    res = json.loads(out.read_text())
+    assert res["command"].startswith("ultra-spine bench --seconds 0.05")
+    m = res["machine"]
+    assert m["nproc"] >= 1 and m["cpu"] and {"python", "mujoco"} <= set(m["versions"])
+    for env_id in ENV_IDS:
+        f = res["env"][env_id]
+        assert f["n_substeps"] == 20
+        for clock in ("cpu", "wall"):
+            assert _positive(f["raw_mj_steps_per_s"][clock]) and _positive(f["env_steps_per_s"][clock])
+            expected = f["env_steps_per_s"][clock] * f["n_substeps"] / f["raw_mj_steps_per_s"][clock]
+            assert math.isclose(f["env_over_raw"][clock], expected)
+            for kind in ("neutral", "ik"):
+                r = f["reset_ms"][kind][clock]
+                assert _positive(r["mean"]) and r["p95"] >= 0 and r["n"] >= 5
+    for cm in ("routed", "segmented"):
+        s = res["statics"][cm]
+        assert _positive(s["ik_solves_per_s"]["cpu"]) and _positive(s["forward_statics_ms"]["upright"]["cpu"])
+    assert _positive(res["statics"]["routed"]["forward_statics_ms"]["reset"]["wall"])
+    assert _positive(res["vec"]["vec_speedup"]) and res["vec"]["n_workers"] == 2
+    for algo in ("sac", "ppo"):
+        t = res["train"][algo]
+        assert t["algo"] == algo and _positive(t["train_steps_per_s"]) and t["timed_steps"] > 0
+    names = {r["figure"] for r in res["summary"]}
+    for name in ("env_over_raw [Bend-v0]", "ik_solves_per_s [routed]", "vec_speedup [2 workers]"):
+        assert name in names
+    assert all(r["met"] in (True, False) for r in res["summary"] if r["target"])
+
+
+def test_bench_rejects_unknown_sections():
+    from agents.cli import main
+
+    with pytest.raises(SystemExit, match="nonsense"):
+        main(["bench", "--only", "nonsense"])
