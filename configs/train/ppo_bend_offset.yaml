@@ -17,14 +17,15 @@ UltraSpine/Bend-v0:
     net_arch: [64, 64]
     log_std_init: -1.5      # exploration std 0.22: offsets of ~0.07 rad, near the open-loop command
   hyperparams:
-    learning_rate: 0.0003
+    learning_rate: 0.0001
     n_steps: 1024
-    batch_size: 256
-    n_epochs: 10
+    batch_size: 512
+    n_epochs: 5
     gamma: 0.98
     gae_lambda: 0.95
     clip_range: 0.2
     ent_coef: 0.0
+    target_kl: 0.03        # stop an update early when the policy moves too far (PPO collapsed without)
   eval_freq: 20000
   eval_episodes: 10
   checkpoint_freq: 20000
