@@ -93,17 +93,25 @@ def machine() -> dict:
     import mujoco
 
     cpu = platform.processor() or platform.machine()
-    with contextlib.suppress(OSError):
-        for line in open("/proc/cpuinfo", encoding="utf-8"):
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
+    info: dict = {}
+    with contextlib.suppress(OSError), open("/proc/cpuinfo", encoding="utf-8") as fh:
+        for line in fh:
+            key, _, value = line.partition(":")
+            key, value = key.strip(), value.strip()
+            if key == "model name" and "cpu" not in info:
+                info["cpu"] = cpu = value
+            elif key == "cpu MHz" and "cpu_mhz" not in info:
+                info["cpu_mhz"] = float(value)
+            elif key == "flags" and "virtualized" not in info:
+                info["virtualized"] = "hypervisor" in value.split()
     versions = {"python": platform.python_version(), "mujoco": mujoco.__version__, "numpy": np.__version__}
     for name, module in (("torch", "torch"), ("stable_baselines3", "stable_baselines3"), ("gymnasium", "gymnasium")):
         with contextlib.suppress(ImportError):
             versions[name] = __import__(module).__version__
     return {
         "cpu": cpu,
+        "cpu_mhz": info.get("cpu_mhz"),
+        "virtualized": info.get("virtualized"),
         "nproc": os.cpu_count(),
         "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
         "platform": platform.platform(),
