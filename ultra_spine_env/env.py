@@ -142,7 +142,10 @@ class UltraSpineEnv(gym.Env):
         self._observation_noise = c.randomization.observation_noise
         self._rest0, self._drum = self.actuation.neutral_rest_lengths, self.actuation.X
         self._obs_per = self._obs_buffer[: 13 * n_move].reshape(n_move, 13)
-        self._qpos_view, self._qvel_view = self.physics.free_joint_state()  # views: the data never moves
+        qpos, qvel = self.physics.free_joint_state()
+        d = self.physics.data  # views where the joints' addresses are a run (the data's arrays never move)
+        views = np.shares_memory(qpos, d.qpos) and np.shares_memory(qvel, d.qvel)
+        self._state_views = (qpos, qvel) if views else None
         self._travel_lo_list, self._travel_hi_list = self._travel_lo.tolist(), self._travel_hi.tolist()
 
     # --- task ---
@@ -363,8 +366,9 @@ class UltraSpineEnv(gym.Env):
         }
         # Observation (the class docstring's layout); the target and its spindle angles were written at reset.
         out, per, k = self._obs_buffer, self._obs_per, 13 * self._n_move
-        per[:, 0:7] = self._qpos_view  # free joints (n-1, 7); the base is upright at the origin (checked at init)
-        per[:, 7:13] = self._qvel_view  # (n-1, 6)
+        qpos, qvel = self._state_views or ph.free_joint_state()  # (n-1, 7), (n-1, 6)
+        per[:, 0:7] = qpos  # the base is upright at the origin (checked at init)
+        per[:, 7:13] = qvel
         if self._base_offset:
             per[:, 0:3] -= ph.base_pos
         if per[:, 3].min() < 0.0:

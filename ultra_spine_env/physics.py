@@ -197,6 +197,8 @@ class SpinePhysics:
         are what that pass saw (checked) and the model's masses are unchanged (`set_vertebra_masses`
         starts over). Any other change to the model between calls must be followed by `forward()`.
         """
+        if n < 1:
+            raise ValueError(f"advance needs at least one timestep, got {n}")
         m, d = self.model, self.data
         staged = self._staged
         if staged is not None and staged[0] == d.qpos.tobytes() and staged[1] == d.qvel.tobytes():
