@@ -126,6 +126,8 @@ def summary(results: dict) -> list[dict]:
     if "vec" in results:
         v = results["vec"]
         row("vec_speedup [2 workers]", None, v["vec_speedup"], ">= 1.6", v["vec_speedup"] >= 1.6)
+        row("parallel_capacity [2 processes, no IPC]", None, v["parallel_capacity"])
+        row("vec_efficiency [speedup / capacity]", None, v["vec_efficiency"])
     for algo, f in results.get("train", {}).items():
         row(f"train_steps_per_s [{algo}]", None, f["train_steps_per_s"])
         row(f"train_over_env [{algo}]", None, f["train_over_env"])

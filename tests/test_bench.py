@@ -40,7 +40,9 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
         s = res["statics"][cm]
         assert _positive(s["ik_solves_per_s"]["cpu"]) and _positive(s["forward_statics_ms"]["upright"]["cpu"])
     assert _positive(res["statics"]["routed"]["forward_statics_ms"]["reset"]["wall"])
-    assert _positive(res["vec"]["vec_speedup"]) and res["vec"]["n_workers"] == 2
+    v = res["vec"]
+    assert _positive(v["vec_speedup"]) and _positive(v["parallel_capacity"]) and v["n_workers"] == 2
+    assert math.isclose(v["vec_efficiency"], v["vec_speedup"] / v["parallel_capacity"])
     for algo in ("sac", "ppo"):
         t = res["train"][algo]
         assert t["algo"] == algo and _positive(t["train_steps_per_s"]) and t["timed_steps"] > 0
