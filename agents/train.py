@@ -133,8 +133,9 @@ class TrainConfig:
             )
         log_std = self.policy_kwargs.get("log_std_init", 0.0)
         if isinstance(log_std, bool) or not isinstance(log_std, (int, float)) or not -10 <= log_std <= 2:
-            raise ConfigError(f"log_std_init must be a number in [-10, 2], got {log_std!r}",
-                              key="policy_kwargs.log_std_init")
+            raise ConfigError(
+                f"log_std_init must be a number in [-10, 2], got {log_std!r}", key="policy_kwargs.log_std_init"
+            )
         load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
 
     def to_file_dict(self) -> dict:

@@ -18,29 +18,59 @@ from ultra_spine_env.errors import CheckpointError, ConfigError
 REPO = Path(__file__).resolve().parent.parent
 CONFIGS = sorted((CONFIG_DIR / "train").glob("*.yaml"))
 FAST = [
-    "--set", "policy_kwargs.net_arch=[16,16]",
-    "--set", "eval_freq=200",
-    "--set", "eval_episodes=1",
-    "--set", "checkpoint_freq=100",
-    "--set", "n_envs=1",
-    "--set", "vec_env=dummy",
+    "--set",
+    "policy_kwargs.net_arch=[16,16]",
+    "--set",
+    "eval_freq=200",
+    "--set",
+    "eval_episodes=1",
+    "--set",
+    "checkpoint_freq=100",
+    "--set",
+    "n_envs=1",
+    "--set",
+    "vec_env=dummy",
 ]
 
 
 def _fast_hyper(config: Path) -> list[str]:
     algo = next(iter(yaml.safe_load(config.read_text()).values()))["algo"]
     if algo == "ppo":
-        return ["--set", "hyperparams.n_steps=64", "--set", "hyperparams.batch_size=32", "--set",
-                "hyperparams.n_epochs=1"]
-    return ["--set", "hyperparams.learning_starts=50", "--set", "hyperparams.batch_size=32", "--set",
-            "hyperparams.buffer_size=2000"]
+        return [
+            "--set",
+            "hyperparams.n_steps=64",
+            "--set",
+            "hyperparams.batch_size=32",
+            "--set",
+            "hyperparams.n_epochs=1",
+        ]
+    return [
+        "--set",
+        "hyperparams.learning_starts=50",
+        "--set",
+        "hyperparams.batch_size=32",
+        "--set",
+        "hyperparams.buffer_size=2000",
+    ]
 
 
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
 def test_every_training_config_runs_a_few_hundred_steps(tmp_path, config):
     run = tmp_path / "run"
-    rc = main(["--config", str(config), "--total-timesteps", "256", "--run-dir", str(run),
-               "--set", "final_eval_episodes=0", *FAST, *_fast_hyper(config)])
+    rc = main(
+        [
+            "--config",
+            str(config),
+            "--total-timesteps",
+            "256",
+            "--run-dir",
+            str(run),
+            "--set",
+            "final_eval_episodes=0",
+            *FAST,
+            *_fast_hyper(config),
+        ]
+    )
     assert rc == 0
     for name in ("config.yml", "command.txt", "model.zip", "status.json"):
         assert (run / name).is_file(), name
@@ -55,8 +85,23 @@ def test_every_training_config_runs_a_few_hundred_steps(tmp_path, config):
 def test_final_evaluation_against_both_baselines(tmp_path):
     config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert main(["--config", str(config), "--total-timesteps", "120", "--run-dir", str(run),
-                 "--set", "final_eval_episodes=1", *FAST, *_fast_hyper(config)]) == 0
+    assert (
+        main(
+            [
+                "--config",
+                str(config),
+                "--total-timesteps",
+                "120",
+                "--run-dir",
+                str(run),
+                "--set",
+                "final_eval_episodes=1",
+                *FAST,
+                *_fast_hyper(config),
+            ]
+        )
+        == 0
+    )
     evaluation = json.loads((run / "evaluation.json").read_text())
     assert set(evaluation["controllers"]) == {"policy", "ik_open_loop", "ik_feedback"}
     assert 0.0 <= evaluation["controllers"]["policy"]["success_rate"] <= 1.0
@@ -65,8 +110,16 @@ def test_final_evaluation_against_both_baselines(tmp_path):
 def test_resume_keeps_the_step_count(tmp_path):
     config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    args = ["--config", str(config), "--run-dir", str(run), "--set", "final_eval_episodes=0", *FAST,
-            *_fast_hyper(config)]
+    args = [
+        "--config",
+        str(config),
+        "--run-dir",
+        str(run),
+        "--set",
+        "final_eval_episodes=0",
+        *FAST,
+        *_fast_hyper(config),
+    ]
     assert main([*args, "--total-timesteps", "200"]) == 0
     assert main(["--resume", str(run), "--total-timesteps", "400"]) == 0
     from stable_baselines3 import SAC
@@ -79,8 +132,23 @@ def test_resume_errors(tmp_path):
     assert main(["--resume", str(tmp_path / "nowhere")]) == 2
     config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert main(["--config", str(config), "--run-dir", str(run), "--total-timesteps", "100", "--set",
-                 "final_eval_episodes=0", *FAST, *_fast_hyper(config)]) == 0
+    assert (
+        main(
+            [
+                "--config",
+                str(config),
+                "--run-dir",
+                str(run),
+                "--total-timesteps",
+                "100",
+                "--set",
+                "final_eval_episodes=0",
+                *FAST,
+                *_fast_hyper(config),
+            ]
+        )
+        == 0
+    )
     for _, p in checkpoints(run):
         p.write_bytes(p.read_bytes()[:100])  # truncate every checkpoint
     with pytest.raises(CheckpointError, match="no readable checkpoint"):
@@ -94,8 +162,23 @@ def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
 
     config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert main(["--config", str(config), "--run-dir", str(run), "--total-timesteps", "300", "--set",
-                 "final_eval_episodes=0", *FAST, *_fast_hyper(config)]) == 0
+    assert (
+        main(
+            [
+                "--config",
+                str(config),
+                "--run-dir",
+                str(run),
+                "--total-timesteps",
+                "300",
+                "--set",
+                "final_eval_episodes=0",
+                *FAST,
+                *_fast_hyper(config),
+            ]
+        )
+        == 0
+    )
     found = checkpoints(run)
     assert len(found) >= 2
     newest = found[-1][1]
@@ -107,8 +190,20 @@ def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
 def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path):
     run = tmp_path / "run"
     config = CONFIG_DIR / "train" / "sac_bend.yaml"
-    cmd = [sys.executable, str(REPO / "train.py"), "--config", str(config), "--run-dir", str(run),
-           "--total-timesteps", "100000", "--set", "final_eval_episodes=0", *FAST, *_fast_hyper(config)]
+    cmd = [
+        sys.executable,
+        str(REPO / "train.py"),
+        "--config",
+        str(config),
+        "--run-dir",
+        str(run),
+        "--total-timesteps",
+        "100000",
+        "--set",
+        "final_eval_episodes=0",
+        *FAST,
+        *_fast_hyper(config),
+    ]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     deadline = time.time() + 120
     while time.time() < deadline and len(checkpoints(run)) < 2:

@@ -16,7 +16,7 @@ from gymnasium import spaces
 from .actuation import Actuation, load_layout
 from .config import load_spine_config
 from .env_config import EnvConfig, load_env_config
-from .errors import ConfigError
+from .errors import ConfigError, InfeasibleStatics
 from .geometry import pose_family
 from .physics import SpinePhysics
 from .rotations import log_map
@@ -101,7 +101,14 @@ class UltraSpineEnv(gym.Env):
         self.physics = SpinePhysics.from_config(self.spine_cfg, c.cable_model)
         self.inverse = InverseStatics(self.spine_cfg, c.cable_model, "exact")
         self.forward = ForwardStatics(self.spine_cfg, c.cable_model)
-        neutral = self.inverse.solve(0.0, 0.0, 0.0)
+        try:
+            neutral = self.inverse.solve(0.0, 0.0, 0.0)
+        except InfeasibleStatics as err:
+            raise ConfigError(
+                f"spine config {c.spine!r}: no tension set holds the upright spine ({err}); check stiffness, "
+                f"mass, q_min, spacing and edge_length",
+                key="spine",
+            ) from None
         self._neutral_pose = (neutral.R, neutral.p)
         layout = load_layout(c.layout)
         if len(layout.spindles) != 4:
