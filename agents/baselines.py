@@ -157,14 +157,17 @@ class IKFeedback(_Baseline):
         self._jac_cache[key] = pinv
         return pinv
 
-    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+    def command(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
+        """Spindle angles [rad] to drive to: phi_target + correction (+ `extra`, an offset added by a
+        learned residual), within the travel. Updates episode `index`'s integrator."""
         L = self.layout
         target = obs[L.target]
         e = np.concatenate([obs[L.rotvec], POSITION_WEIGHT * obs[L.dpos]])
         phi = obs[L.spindles]
+        extra = np.zeros(4) if extra is None else extra
         filtered, correction = self._state.get(index, (e, np.zeros(4)))
         filtered = filtered + self.alpha * (e - filtered)
-        command = self.target_angles(target) + correction
+        command = self.target_angles(target) + correction + extra
         # Anti-windup: integrate only once the spindles have arrived where they were sent; while
         # they travel, the error says nothing about the gear ratios.
         if np.max(np.abs(command - phi)) < self.max_step:
@@ -172,7 +175,10 @@ class IKFeedback(_Baseline):
             correction = np.clip(correction, -self.limit, self.limit)
         self._state[index] = (filtered, correction)
         travel = self.model_env.actuation.travel
-        return self._drive(np.clip(self.target_angles(target) + correction, travel[:, 0], travel[:, 1]), phi)
+        return np.clip(self.target_angles(target) + correction + extra, travel[:, 0], travel[:, 1])
+
+    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+        return self._drive(self.command(obs, index), obs[self.layout.spindles])
 
 
 BASELINES = {"ik_open_loop": IKOpenLoop, "ik_feedback": IKFeedback, "zero": ZeroController}

@@ -138,10 +138,14 @@ def _wrap_action_mode(policy, path: Path):
     from ultra_spine_env.env_config import load_env_config
 
     ((env_id, body),) = yaml.safe_load(config.read_text()).items()
-    if body.get("action_mode", "speed") != "offset":
+    mode = body.get("action_mode", "speed")
+    if mode == "speed":
         return policy
+    from agents.wrappers import FeedbackOffsetController
+
     env_config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **body.get("env_kwargs", {}))
-    return OffsetController(policy, env_config, body.get("max_offset", 0.3))
+    cls = OffsetController if mode == "offset" else FeedbackOffsetController
+    return cls(policy, env_config, body.get("max_offset", 0.3))
 
 
 def run_episode(env: gym.Env, controller, seed: int) -> EpisodeResult:

@@ -76,9 +76,9 @@ class TrainConfig:
     checkpoint_freq: int = spec("env steps between checkpoints", lo=1, hi=1e9, default=10000)
     final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000, default=50)
     action_mode: str = spec(
-        "what the policy's action is: the env's spindle speeds, or a spindle angle offset "
-        "around the target's nominal angles (agents/wrappers.py)",
-        choices=("speed", "offset"),
+        "what the policy's action is: the env's spindle speeds, a spindle angle offset around the "
+        "target's nominal angles, or a residual on ik_feedback's command (agents/wrappers.py)",
+        choices=("speed", "offset", "feedback_offset"),
         default="speed",
     )
     max_offset: float = spec(
@@ -207,10 +207,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
     vec_cls = SubprocVecEnv if (subproc and n_envs > 1) else DummyVecEnv
     kwargs = {"start_method": "fork"} if vec_cls is SubprocVecEnv else None
     wrapper, wrapper_kwargs = None, None
-    if cfg.action_mode == "offset":
-        from agents.wrappers import SpindleOffsetAction
+    if cfg.action_mode in ("offset", "feedback_offset"):
+        from agents.wrappers import FeedbackOffsetAction, SpindleOffsetAction
 
-        wrapper, wrapper_kwargs = SpindleOffsetAction, {"max_offset": cfg.max_offset}
+        wrapper = SpindleOffsetAction if cfg.action_mode == "offset" else FeedbackOffsetAction
+        wrapper_kwargs = {"max_offset": cfg.max_offset}
     return sb3_make_vec_env(
         cfg.env_id,
         n_envs=n_envs,

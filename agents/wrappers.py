@@ -52,6 +52,71 @@ class SpindleOffsetAction(gym.Wrapper):
         return obs, reward, terminated, truncated, info
 
 
+class FeedbackOffsetAction(gym.Wrapper):
+    """Action a in [-1, 1]^4: a residual on `ik_feedback`. The spindles are driven toward the
+    feedback baseline's command plus a * max_offset [rad]; a zero action is `ik_feedback` itself."""
+
+    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
+        super().__init__(env)
+        from agents.baselines import IKFeedback
+
+        self.feedback = IKFeedback(env.unwrapped.config)
+        self.layout = self.feedback.layout
+        self.max_step = self.feedback.max_step
+        self.max_offset = max_offset
+        self._obs: np.ndarray | None = None
+
+    def reset(self, **kwargs: Any):
+        obs, info = self.env.reset(**kwargs)
+        self.feedback.reset()
+        self._obs = obs
+        return obs, info
+
+    def step(self, action):
+        speed = feedback_offset_to_speed(self.feedback, self._obs, action, self.max_offset, 0)
+        obs, reward, terminated, truncated, info = self.env.step(speed)
+        self._obs = obs
+        return obs, reward, terminated, truncated, info
+
+
+def feedback_offset_to_speed(feedback, obs: np.ndarray, action: np.ndarray, max_offset: float, index: int):
+    """Speed commands toward ik_feedback's command + action * max_offset [rad] (updates its integrator)."""
+    obs = np.asarray(obs, dtype=np.float64)
+    extra = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * max_offset
+    return feedback._drive(feedback.command(obs, index, extra), obs[feedback.layout.spindles])
+
+
+class FeedbackOffsetController:
+    """A policy trained through `FeedbackOffsetAction`, as a controller of the plain env."""
+
+    def __init__(self, policy, env_config, max_offset: float = MAX_OFFSET):
+        from agents.baselines import IKFeedback
+
+        self.policy = policy
+        self.name = getattr(policy, "name", "policy")
+        self.feedback = IKFeedback(env_config)
+        self.max_offset = max_offset
+
+    def reset(self) -> None:
+        self.feedback.reset()
+        if hasattr(self.policy, "reset"):
+            self.policy.reset()
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation)
+        if episode_start is not None and np.any(episode_start):
+            self.feedback.reset()
+        action, state = self.policy.predict(obs, state, episode_start, deterministic)
+        if obs.ndim == 1:
+            return feedback_offset_to_speed(self.feedback, obs, action, self.max_offset, 0), state
+        return np.stack(
+            [
+                feedback_offset_to_speed(self.feedback, o, a, self.max_offset, i)
+                for i, (o, a) in enumerate(zip(obs, action))
+            ]
+        ), state
+
+
 class OffsetController:
     """A policy trained through `SpindleOffsetAction`, as a controller of the plain env."""
 

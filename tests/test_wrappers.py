@@ -63,3 +63,33 @@ def test_load_policy_applies_the_action_mode(tmp_path):
     assert isinstance(policy, OffsetController)
     obs, _ = gym.make("UltraSpine/Bend-v0").reset(seed=0)
     assert policy.predict(obs)[0].shape == (4,)
+
+
+def test_zero_residual_is_the_feedback_baseline():
+    """FeedbackOffsetAction with a zero action drives the spindles exactly like ik_feedback."""
+    from agents.wrappers import FeedbackOffsetAction, FeedbackOffsetController
+
+    kwargs = {"randomization": {"gear_ratio_error": 0.15}}
+    wrapped = FeedbackOffsetAction(gym.make("UltraSpine/Bend-v0", **kwargs))
+    plain = gym.make("UltraSpine/Bend-v0", **kwargs)
+    baseline = make_baseline("ik_feedback", plain)
+    o1, _ = wrapped.reset(seed=2)
+    o2, _ = plain.reset(seed=2)
+    for _ in range(150):
+        o1, r1, *_ = wrapped.step(np.zeros(4, np.float32))
+        o2, r2, *_ = plain.step(baseline.predict(o2)[0])
+        np.testing.assert_array_equal(o1, o2)
+
+    # and as a controller of the plain env
+    class Zero:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.zeros(4, np.float32), state
+
+    ctrl = FeedbackOffsetController(Zero(), plain.unwrapped.config)
+    baseline.reset()
+    o, _ = plain.reset(seed=3)
+    for _ in range(30):
+        a1, _ = ctrl.predict(o)
+        a2, _ = baseline.predict(o)
+        np.testing.assert_array_equal(a1, a2)
+        o, *_ = plain.step(a1)
