@@ -30,7 +30,7 @@ from ultra_spine_env.config import CONFIG_DIR, from_mapping, load_yaml, spec
 from ultra_spine_env.env_config import load_env_config
 from ultra_spine_env.errors import CheckpointError, ConfigError
 
-DEFAULT_CONFIG = CONFIG_DIR / "train" / "sac_bend.yaml"
+DEFAULT_CONFIG = CONFIG_DIR / "train" / "ppo_bend_feedback.yaml"
 ALGOS = ("sac", "ppo", "td3")
 
 #: Ranges of the hyperparameters we check before SB3 sees them: (low, high, low exclusive).
@@ -452,7 +452,9 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | 
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="train.py", description="Train a controller for the ULTRA Spine with SB3.")
-    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="configs/train/<name>.yaml (default: sac_bend)")
+    p.add_argument(
+        "--config", default=str(DEFAULT_CONFIG), help="configs/train/<name>.yaml (default: ppo_bend_feedback)"
+    )
     p.add_argument("--total-timesteps", type=int, default=None, help="override n_timesteps")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--n-envs", type=int, default=None)

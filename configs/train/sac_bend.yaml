@@ -1,7 +1,6 @@
 # SAC on UltraSpine/Bend-v0, keyed by env id like rl-baselines3-zoo's hyperparams files.
 # The hardware's gear ratios differ from the nominal 1:2:3:4 by up to 15 % per drum (the paper's
 # contracting cables want 1:2.03:3.26:4.66), drawn anew each episode: the policy must compensate.
-# This is the default config of `python train.py`: about 25 minutes on 2 cores.
 UltraSpine/Bend-v0:
   algo: sac
   policy: MlpPolicy
