@@ -1,0 +1,34 @@
+"""The shipped controllers load with their normalisation stats and action mode, and drive their env."""
+
+import json
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+import yaml
+
+import ultra_spine_env  # noqa: F401
+from agents.evaluation import load_policy, run_episode
+from agents.wrappers import FeedbackOffsetController, OffsetController
+
+PRETRAINED = Path(__file__).resolve().parent.parent / "agents" / "pretrained"
+FOLDERS = sorted(d for d in PRETRAINED.iterdir() if (d / "model.zip").is_file())
+
+
+def test_both_envs_have_a_shipped_controller():
+    env_ids = {next(iter(yaml.safe_load((d / "config.yml").read_text()))) for d in FOLDERS}
+    assert env_ids == set(ultra_spine_env.ENV_IDS)
+
+
+@pytest.mark.parametrize("folder", FOLDERS, ids=lambda d: d.name)
+def test_shipped_controller_runs_an_episode(folder):
+    ((env_id, body),) = yaml.safe_load((folder / "config.yml").read_text()).items()
+    assert (folder / "vecnormalize.pkl").is_file()
+    assert sum(p.stat().st_size for p in folder.iterdir()) < 5e6  # a few MB at most
+    policy = load_policy(folder / "model.zip")
+    assert isinstance(policy, (OffsetController, FeedbackOffsetController))
+    env = gym.make(env_id, **body["env_kwargs"])
+    result = run_episode(env, policy, seed=1_000_000)
+    assert result.steps == 250 and not result.diverged
+    saved = json.loads((folder / "evaluation.json").read_text())["controllers"]["policy"]
+    assert 0.0 <= saved["success_rate"] <= 1.0
