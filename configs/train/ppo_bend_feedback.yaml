@@ -4,7 +4,7 @@
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
-  n_timesteps: 160000      # PPO on this task degrades past ~200k steps (two runs collapsed there)
+  n_timesteps: 160000      # longer runs (300k at half the learning rate, 240k+) did no better on held-out episodes
   n_envs: 2
   vec_env: subproc
   normalize: true
