@@ -124,3 +124,26 @@ def machine() -> dict:
 def load_average() -> list[float] | None:
     """The 1, 5 and 15 minute load averages (None where unknown)."""
     return list(os.getloadavg()) if hasattr(os, "getloadavg") else None
+
+
+def script_main(
+    run: Callable[..., dict],
+    doc: str | None,
+    seconds_help: str = "time budget per measured figure [s]",
+    env_id: bool = False,
+) -> None:
+    """The command line of a benchmark script: --seconds, --json (and --env-id); prints the figures."""
+    import argparse
+    import json
+    from pathlib import Path
+
+    parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--seconds", type=float, default=2.0, help=seconds_help)
+    if env_id:
+        parser.add_argument("--env-id", default="UltraSpine/Bend-v0")
+    parser.add_argument("--json", default=None, help="write the figures to this file")
+    args = parser.parse_args()
+    out = run(args.seconds, args.env_id) if env_id else run(args.seconds)
+    print(json.dumps(out, indent=2))
+    if args.json:
+        Path(args.json).write_text(json.dumps(out, indent=2))

@@ -15,8 +15,6 @@ Run: python benchmarks/bench_env.py [--seconds S] [--json FILE]
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -28,7 +26,7 @@ import numpy as np
 import ultra_spine_env
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import CLOCKS, interleave, limit_threads, one_core, summary_ms  # noqa: E402
+from _common import CLOCKS, interleave, limit_threads, one_core, script_main, summary_ms  # noqa: E402
 
 BLOCK = 25  # env steps per timed block (about 20 ms)
 
@@ -133,14 +131,7 @@ def run(seconds: float = 2.0, env_ids: tuple[str, ...] | None = None, cpu: int |
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=2.0, help="time budget per measured figure [s]")
-    parser.add_argument("--json", default=None, help="write the figures to this file")
-    args = parser.parse_args()
-    out = run(args.seconds)
-    print(json.dumps(out, indent=2))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+    script_main(run, __doc__)
 
 
 if __name__ == "__main__":

@@ -17,8 +17,6 @@ Run: python benchmarks/bench_statics.py [--seconds S] [--json FILE]
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -33,7 +31,7 @@ from ultra_spine_env.physics import SpinePhysics
 from ultra_spine_env.statics import ForwardStatics, InverseStatics, _dgeqrf, _dorgqr, _dtrtrs
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import CLOCKS, interleave, limit_threads, one_core  # noqa: E402
+from _common import CLOCKS, interleave, limit_threads, one_core, script_main  # noqa: E402
 
 CABLE_MODELS = ("routed", "segmented")  # routed: the envs' model; segmented: the paper's simulation
 BLOCK = 40  # solves per timed block
@@ -142,14 +140,7 @@ def run(seconds: float = 2.0, cable_models: tuple[str, ...] = CABLE_MODELS, cpu:
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=2.0, help="time budget per measured figure [s]")
-    parser.add_argument("--json", default=None, help="write the figures to this file")
-    args = parser.parse_args()
-    out = run(args.seconds)
-    print(json.dumps(out, indent=2))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+    script_main(run, __doc__)
 
 
 if __name__ == "__main__":

@@ -17,8 +17,6 @@ Run: python benchmarks/bench_train.py [--seconds S] [--json FILE]
 
 from __future__ import annotations
 
-import argparse
-import json
 import sys
 import time
 from collections.abc import Sequence
@@ -30,7 +28,7 @@ import numpy as np
 from ultra_spine_env.config import CONFIG_DIR
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import interleave  # noqa: E402
+from _common import interleave, script_main  # noqa: E402
 
 CONFIGS = {"sac": CONFIG_DIR / "train" / "sac_bend.yaml", "ppo": CONFIG_DIR / "train" / "ppo_bend.yaml"}
 SAC_CHUNK = 500
@@ -106,14 +104,7 @@ def run(
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=2.0, help="time budget per algorithm [s] (at least a chunk)")
-    parser.add_argument("--json", default=None, help="write the figures to this file")
-    args = parser.parse_args()
-    out = run(args.seconds)
-    print(json.dumps(out, indent=2))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+    script_main(run, __doc__, "time budget per algorithm [s] (at least a chunk)")
 
 
 if __name__ == "__main__":

@@ -17,8 +17,6 @@ Run: python benchmarks/bench_vec.py [--seconds S] [--json FILE] [--env-id ID]
 
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import sys
 from pathlib import Path
@@ -27,7 +25,7 @@ import gymnasium as gym
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import interleave  # noqa: E402
+from _common import interleave, script_main  # noqa: E402
 
 BLOCK = 25  # vec steps per timed block
 
@@ -153,15 +151,7 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--seconds", type=float, default=2.0, help="time budget [s]")
-    parser.add_argument("--env-id", default="UltraSpine/Bend-v0")
-    parser.add_argument("--json", default=None, help="write the figures to this file")
-    args = parser.parse_args()
-    out = run(args.seconds, args.env_id)
-    print(json.dumps(out, indent=2))
-    if args.json:
-        Path(args.json).write_text(json.dumps(out, indent=2))
+    script_main(run, __doc__, "time budget [s]", env_id=True)
 
 
 if __name__ == "__main__":
