@@ -54,24 +54,21 @@ def _fast_hyper(config: Path) -> list[str]:
     ]
 
 
+SAC_BEND = CONFIG_DIR / "train" / "sac_bend.yaml"
+
+
+def _args(run: Path, steps: int, config: Path = SAC_BEND, final_eval: int = 0) -> list[str]:
+    """train.py arguments of a fast run of `config` into `run`."""
+    return [
+        "--config", str(config), "--run-dir", str(run), "--total-timesteps", str(steps),
+        "--set", f"final_eval_episodes={final_eval}", *FAST, *_fast_hyper(config),
+    ]  # fmt: skip
+
+
 @pytest.mark.parametrize("config", CONFIGS, ids=lambda p: p.stem)
 def test_every_training_config_runs_a_few_hundred_steps(tmp_path, config):
     run = tmp_path / "run"
-    rc = main(
-        [
-            "--config",
-            str(config),
-            "--total-timesteps",
-            "256",
-            "--run-dir",
-            str(run),
-            "--set",
-            "final_eval_episodes=0",
-            *FAST,
-            *_fast_hyper(config),
-        ]
-    )
-    assert rc == 0
+    assert main(_args(run, 256, config)) == 0
     for name in ("config.yml", "command.txt", "model.zip", "status.json"):
         assert (run / name).is_file(), name
     assert (run / "vecnormalize.pkl").is_file()
@@ -83,44 +80,16 @@ def test_every_training_config_runs_a_few_hundred_steps(tmp_path, config):
 
 
 def test_final_evaluation_against_both_baselines(tmp_path):
-    config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert (
-        main(
-            [
-                "--config",
-                str(config),
-                "--total-timesteps",
-                "120",
-                "--run-dir",
-                str(run),
-                "--set",
-                "final_eval_episodes=1",
-                *FAST,
-                *_fast_hyper(config),
-            ]
-        )
-        == 0
-    )
+    assert main(_args(run, 120, final_eval=1)) == 0
     evaluation = json.loads((run / "evaluation.json").read_text())
     assert set(evaluation["controllers"]) == {"policy", "ik_open_loop", "ik_feedback"}
     assert 0.0 <= evaluation["controllers"]["policy"]["success_rate"] <= 1.0
 
 
 def test_resume_keeps_the_step_count(tmp_path):
-    config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    args = [
-        "--config",
-        str(config),
-        "--run-dir",
-        str(run),
-        "--set",
-        "final_eval_episodes=0",
-        *FAST,
-        *_fast_hyper(config),
-    ]
-    assert main([*args, "--total-timesteps", "200"]) == 0
+    assert main(_args(run, 200)) == 0
     assert main(["--resume", str(run), "--total-timesteps", "400"]) == 0
     from stable_baselines3 import SAC
 
@@ -130,25 +99,8 @@ def test_resume_keeps_the_step_count(tmp_path):
 
 def test_resume_errors(tmp_path):
     assert main(["--resume", str(tmp_path / "nowhere")]) == 2
-    config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert (
-        main(
-            [
-                "--config",
-                str(config),
-                "--run-dir",
-                str(run),
-                "--total-timesteps",
-                "100",
-                "--set",
-                "final_eval_episodes=0",
-                *FAST,
-                *_fast_hyper(config),
-            ]
-        )
-        == 0
-    )
+    assert main(_args(run, 100)) == 0
     for _, p in checkpoints(run):
         p.write_bytes(p.read_bytes()[:100])  # truncate every checkpoint
     with pytest.raises(CheckpointError, match="no readable checkpoint"):
@@ -160,25 +112,8 @@ def test_resume_errors(tmp_path):
 def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
     from agents.train import load_checkpoint
 
-    config = CONFIG_DIR / "train" / "sac_bend.yaml"
     run = tmp_path / "run"
-    assert (
-        main(
-            [
-                "--config",
-                str(config),
-                "--run-dir",
-                str(run),
-                "--total-timesteps",
-                "300",
-                "--set",
-                "final_eval_episodes=0",
-                *FAST,
-                *_fast_hyper(config),
-            ]
-        )
-        == 0
-    )
+    assert main(_args(run, 300)) == 0
     found = checkpoints(run)
     assert len(found) >= 2
     newest = found[-1][1]
@@ -189,21 +124,7 @@ def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
 
 def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path):
     run = tmp_path / "run"
-    config = CONFIG_DIR / "train" / "sac_bend.yaml"
-    cmd = [
-        sys.executable,
-        str(REPO / "train.py"),
-        "--config",
-        str(config),
-        "--run-dir",
-        str(run),
-        "--total-timesteps",
-        "100000",
-        "--set",
-        "final_eval_episodes=0",
-        *FAST,
-        *_fast_hyper(config),
-    ]
+    cmd = [sys.executable, str(REPO / "train.py"), *_args(run, 100000)]
     proc = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     deadline = time.time() + 120
     while time.time() < deadline and len(checkpoints(run)) < 2:
