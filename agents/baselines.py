@@ -65,6 +65,7 @@ class _Baseline:
     def reset(self) -> None:
         """Forget every episode's internal state."""
         self._state.clear()
+        getattr(self, "_lin", {}).clear()
 
     def _drive(self, phi_cmd: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates."""
@@ -88,6 +89,7 @@ class _Baseline:
             for i, start in enumerate(np.atleast_1d(episode_start)):
                 if start:
                     self._state.pop(i, None)
+                    getattr(self, "_lin", {}).pop(i, None)
         actions = np.stack([self.act(o, i) for i, o in enumerate(batch)])
         return (actions[0] if single else actions), None
 
@@ -116,17 +118,35 @@ class IKFeedback(_Baseline):
 
     The correction c [rad] integrates J+ W e: e = (rotation vector [rad], POSITION_WEIGHT * position
     [m]) of the measured tip error, J the Jacobian of W (tip pose) with respect to the spindle
-    angles at the target angles (central differences of forward statics, nominal hardware), and
-    the spindles are driven to phi_target + c. `gain` [1/s] sets how fast the error is integrated;
-    the error is low-pass filtered over `filter_s` [s] first, since the spine sways slowly, and
-    only integrated once the spindles have reached their command (anti-windup).
+    angles (central differences of forward statics, nominal hardware), and the spindles are driven
+    to phi_target + c. J is taken at the measured spindle angles and taken again whenever they have
+    moved more than `relinearize` [rad] from where it was last taken (0: at the target's angles
+    only); its pseudo-inverse drops directions whose singular value is below `cutoff` times the
+    largest. `gain` [1/s] sets how fast the error is integrated; the error is low-pass filtered
+    over `filter_s` [s] first, since the spine sways slowly, and only integrated once the spindles
+    have reached their command (anti-windup); |c| <= `limit` [rad] per spindle.
+
+    Defaults from a sweep on 100 held-out Bend-v0 episodes with gear_ratio_error 0.15: with the
+    Jacobian at the target's angles only, the correction drifted along weak directions (success
+    0.66); relinearising and truncating gave 0.87.
     """
 
     name = "ik_feedback"
 
-    def __init__(self, config: EnvConfig, gain: float = 0.3, filter_s: float = 0.5, limit: float = 0.3):
+    def __init__(
+        self,
+        config: EnvConfig,
+        gain: float = 0.8,
+        filter_s: float = 0.3,
+        limit: float = 0.5,
+        cutoff: float = 0.15,
+        relinearize: float = 0.02,
+    ):
         super().__init__(config)
         self.gain = gain
+        self.cutoff = cutoff
+        self.relinearize = relinearize
+        self._lin: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.alpha = min(1.0, self.model_env.dt / filter_s)
         self.limit = limit  # [rad] largest correction
         self._jac_cache: dict[tuple, np.ndarray] = {}
@@ -135,27 +155,36 @@ class IKFeedback(_Baseline):
         """Pseudo-inverse (4, 6) of the weighted tip-pose Jacobian at the target's spindle angles."""
         key = tuple(np.round(np.asarray(target, dtype=float), 9))
         cached = self._jac_cache.get(key)
-        if cached is not None:
-            return cached
+        if cached is None:
+            cached = self._jac_cache[key] = self.pinv_jacobian_at(self.target_angles(target), target)
+        return cached
+
+    def pinv_jacobian_at(self, phi0: np.ndarray, target: np.ndarray) -> np.ndarray:
+        """Pseudo-inverse (4, 6) of the weighted tip-pose Jacobian at spindle angles `phi0` [rad]
+        (nominal hardware; forward statics started from the target's reachable pose)."""
+        from ultra_spine_env.rotations import log_map
+
         env = self.model_env
-        phi0 = self.target_angles(target)
-        _, (R0, p0) = env.reachable_pose(np.asarray(key))
+        _, init = env.reachable_pose(np.asarray(target, dtype=float))
+        R0, p0, _ = env.forward.solve(env.actuation.rest_lengths(phi0), init=init)
         h = 1e-4
         J = np.zeros((6, 4))
         for s in range(4):
             cols = []
             for sign in (1.0, -1.0):
-                phi = phi0.copy()
+                phi = np.array(phi0, dtype=float)
                 phi[s] += sign * h
                 R, p, _ = env.forward.solve(env.actuation.rest_lengths(phi), init=(R0, p0))
-                from ultra_spine_env.rotations import log_map
-
-                rot = R0[-1] @ log_map(R0[-1].T @ R[-1])
+                rot = log_map(R[-1] @ R0[-1].T)
                 cols.append(np.concatenate([rot, POSITION_WEIGHT * (p[-1] - p0[-1])]))
             J[:, s] = (cols[0] - cols[1]) / (2 * h)
-        pinv = np.linalg.pinv(J, rcond=1e-3)
-        self._jac_cache[key] = pinv
-        return pinv
+        # Truncated pseudo-inverse: directions of spindle motion that barely move the tip (at the upright
+        # pose, A and B against C and D moves it not at all) are left alone. The gear-ratio error leaves
+        # a residual the spindles cannot remove, and the nominal Jacobian's weak directions would drift
+        # far on it (0.3 rad), to where the hardware's tip errors are large.
+        U, S, Vt = np.linalg.svd(J, full_matrices=False)
+        inv = np.where(S >= self.cutoff * S[0], 1.0 / np.maximum(S, 1e-12), 0.0)
+        return (Vt.T * inv) @ U.T
 
     def command(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
         """Spindle angles [rad] to drive to: phi_target + correction (+ `extra`, an offset added by a
@@ -171,7 +200,14 @@ class IKFeedback(_Baseline):
         # Anti-windup: integrate only once the spindles have arrived where they were sent; while
         # they travel, the error says nothing about the gear ratios.
         if np.max(np.abs(command - phi)) < self.max_step:
-            correction = correction + self.gain * self.model_env.dt * (self.pinv_jacobian(target) @ filtered)
+            if self.relinearize > 0:
+                lin = self._lin.get(index)
+                if lin is None or np.max(np.abs(phi - lin[0])) > self.relinearize:
+                    lin = self._lin[index] = (phi.copy(), self.pinv_jacobian_at(phi, target))
+                P = lin[1]
+            else:
+                P = self.pinv_jacobian(target)
+            correction = correction + self.gain * self.model_env.dt * (P @ filtered)
             correction = np.clip(correction, -self.limit, self.limit)
         self._state[index] = (filtered, correction)
         travel = self.model_env.actuation.travel
