@@ -10,7 +10,8 @@ Its baseline, interleaved with it, is what the machine gives two processes at al
 no message per step, over those of 1 such process. SubprocVecEnv cannot beat it; `vec_efficiency` =
 vec_speedup / parallel_capacity is SB3's share of it. `vec_speedup_free_cores_estimate` is what the
 CPU times of the parent and the workers predict with a free core per worker (scheduling delays
-left out).
+left out). `vec_speedup_pinned_workers` is vec_speedup with each worker pinned to a CPU of its own
+(`sched_setaffinity` in the env factory), where the machine has as many CPUs as workers.
 
 Run: python benchmarks/bench_vec.py [--seconds S] [--json FILE] [--env-id ID]
 """
@@ -39,10 +40,12 @@ def _process_cpu_s(pid: int) -> float | None:
         return None
 
 
-def _make(env_id: str):
+def _make(env_id: str, cpu: int | None = None):
     def thunk():
         import ultra_spine_env  # noqa: F401  (registers the ids in a fresh worker)
 
+        if cpu is not None:
+            os.sched_setaffinity(0, {cpu})  # this worker on its own CPU
         return gym.make(env_id)
 
     return thunk
@@ -81,10 +84,17 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
         probes.append((parent, proc))
     single = DummyVecEnv([_make(env_id)])
     vec = SubprocVecEnv([_make(env_id) for _ in range(n_workers)], start_method="fork")  # as agents/train.py
+    cpus = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    pinned = (
+        SubprocVecEnv([_make(env_id, cpus[i]) for i in range(n_workers)], start_method="fork")
+        if len(cpus) >= n_workers
+        else None
+    )
     try:
-        for i, venv in enumerate((single, vec)):
-            venv.seed(i)
-            venv.reset()
+        for i, venv in enumerate((single, vec, pinned)):
+            if venv is not None:
+                venv.seed(i)
+                venv.reset()
         rng = np.random.default_rng(0)
         a1 = rng.uniform(-1, 1, (BLOCK, 1, 4)).astype(np.float32)
         an = rng.uniform(-1, 1, (BLOCK, n_workers, 4)).astype(np.float32)
@@ -106,6 +116,11 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
                 workers_cpu[0] += sum(b - a for a, b in zip(before, after))
             return BLOCK * n_workers
 
+        def pinned_block() -> int:
+            for a in an:
+                pinned.step(a)
+            return BLOCK * n_workers
+
         def probe(k: int):
             def block() -> int:
                 for conn, _ in probes[:k]:
@@ -114,17 +129,20 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
 
             return block
 
-        for block in (single_block, vec_block, probe(1), probe(n_workers)):
+        blocks = {"single": single_block, "vec": vec_block, "one_process": probe(1), "processes": probe(n_workers)}
+        if pinned is not None:
+            blocks["pinned"] = pinned_block
+        for block in blocks.values():
             block()  # warm-up
         workers_cpu[0] = 0.0
-        r = interleave(
-            {"single": single_block, "vec": vec_block, "one_process": probe(1), "processes": probe(n_workers)}, seconds
-        )
+        r = interleave(blocks, seconds)
     finally:
         for conn, proc in probes:
             conn.send(None)
             proc.join(timeout=10)
         vec.close()
+        if pinned is not None:
+            pinned.close()
         single.close()
     one, many = r["single"]["wall_rate"], r["vec"]["wall_rate"]
     capacity = r["processes"]["wall_rate"] / r["one_process"]["wall_rate"]
@@ -137,6 +155,8 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
         "parallel_capacity": capacity,
         "vec_efficiency": many / one / capacity,
     }
+    if pinned is not None:
+        out["vec_speedup_pinned_workers"] = r["pinned"]["wall_rate"] / one
     # What the speedup would be with a free core per worker, from CPU times: a vec step costs the
     # parent's send and receive plus one worker's step (the workers in parallel), against one env
     # step in-process. Wake-up latencies are left out: an estimate, not a measurement.

@@ -128,6 +128,10 @@ def summary(results: dict) -> list[dict]:
         row("vec_speedup [2 workers]", None, v["vec_speedup"], ">= 1.6", v["vec_speedup"] >= 1.6)
         row("parallel_capacity [2 processes, no IPC]", None, v["parallel_capacity"])
         row("vec_efficiency [speedup / capacity]", None, v["vec_efficiency"])
+        if "vec_speedup_pinned_workers" in v:
+            row("vec_speedup [2 workers, each pinned to a CPU]", None, v["vec_speedup_pinned_workers"])
+        for part, ms in v.get("cpu_per_step_ms", {}).items():
+            row(f"vec cpu_per_step_ms [{part}]", ms, None)
     for algo, f in results.get("train", {}).items():
         row(f"train_steps_per_s [{algo}]", None, f["train_steps_per_s"])
         row(f"train_over_env [{algo}]", None, f["train_over_env"])

@@ -2,6 +2,7 @@
 
 import json
 import math
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -43,6 +44,8 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
     v = res["vec"]
     assert _positive(v["vec_speedup"]) and _positive(v["parallel_capacity"]) and v["n_workers"] == 2
     assert math.isclose(v["vec_efficiency"], v["vec_speedup"] / v["parallel_capacity"])
+    if len(os.sched_getaffinity(0)) >= 2:  # a CPU per worker
+        assert _positive(v["vec_speedup_pinned_workers"])
     for algo in ("sac", "ppo"):
         t = res["train"][algo]
         assert t["algo"] == algo and _positive(t["train_steps_per_s"]) and t["timed_steps"] > 0
