@@ -34,6 +34,7 @@ class ObsLayout:
         self.target_spindles = slice(k + 7, k + 11)
         self.rotvec = slice(k + 11, k + 14)
         self.dpos = slice(k + 14, k + 17)
+        self.tip = slice(k - 13, k)  # the top vertebra's 13 entries
 
 
 class _Baseline:
@@ -116,19 +117,23 @@ class IKOpenLoop(_Baseline):
 class IKFeedback(_Baseline):
     """`IKOpenLoop` plus an integral correction of the tip pose error through the tip Jacobian.
 
-    The correction c [rad] integrates J+ W e: e = (rotation vector [rad], POSITION_WEIGHT * position
-    [m]) of the measured tip error, J the Jacobian of W (tip pose) with respect to the spindle
-    angles (central differences of forward statics, nominal hardware), and the spindles are driven
-    to phi_target + c. J is taken at the measured spindle angles and taken again whenever they have
-    moved more than `relinearize` [rad] from where it was last taken (0: at the target's angles
-    only); its pseudo-inverse drops directions whose singular value is below `cutoff` times the
-    largest. `gain` [1/s] sets how fast the error is integrated; the error is low-pass filtered
-    over `filter_s` [s] first, since the spine sways slowly, and only integrated once the spindles
-    have reached their command (anti-windup); |c| <= `limit` [rad] per spindle.
+    The correction c [rad] integrates J+ W e: e = (rotation vector [rad], `position_weight` *
+    position [m]) of the measured tip error, J the Jacobian of W (tip pose) with respect to the
+    spindle angles (central differences of forward statics, nominal hardware), and the spindles are
+    driven to phi_target + c - `sway_damping` [s] * J+ W v, v the tip's measured angular and linear
+    velocity (base frame): a velocity feedback that moves the cables' rest lengths against the
+    motion of the tip, aimed at the spine's lightly damped 1.9 Hz sway. J is taken at the measured spindle angles and
+    taken again whenever they have moved more than `relinearize` [rad] from where it was last
+    taken (0: at the target's angles only); its pseudo-inverse drops directions whose singular
+    value is below `cutoff` times the largest. `gain` [1/s] sets how fast the error is
+    integrated; the error is low-pass filtered over `filter_s` [s] first and only integrated once
+    the spindles have reached their command (anti-windup); |c| <= `limit` [rad] per spindle.
 
-    Defaults from a sweep on 100 held-out Bend-v0 episodes with gear_ratio_error 0.15: with the
-    Jacobian at the target's angles only, the correction drifted along weak directions (success
-    0.66); relinearising and truncating gave 0.87.
+    Defaults from sweeps on 100 held-out Bend-v0 episodes with gear_ratio_error 0.15: with one
+    Jacobian at the target's angles the correction drifted along weak directions (success 0.66);
+    relinearising and truncating gave 0.88, and the velocity term (with a higher gain) 0.91,
+    settling in 2.2 s instead of 2.9 s (it did not make the tip's late speed consistently lower
+    in single episodes).
     """
 
     name = "ik_feedback"
@@ -136,13 +141,17 @@ class IKFeedback(_Baseline):
     def __init__(
         self,
         config: EnvConfig,
-        gain: float = 0.8,
+        gain: float = 1.5,
         filter_s: float = 0.3,
         limit: float = 0.5,
         cutoff: float = 0.15,
         relinearize: float = 0.02,
+        position_weight: float = POSITION_WEIGHT,
+        sway_damping: float = 0.03,
     ):
         super().__init__(config)
+        self.sway_damping = sway_damping
+        self.position_weight = position_weight
         self.gain = gain
         self.cutoff = cutoff
         self.relinearize = relinearize
@@ -176,7 +185,7 @@ class IKFeedback(_Baseline):
                 phi[s] += sign * h
                 R, p, _ = env.forward.solve(env.actuation.rest_lengths(phi), init=(R0, p0))
                 rot = log_map(R[-1] @ R0[-1].T)
-                cols.append(np.concatenate([rot, POSITION_WEIGHT * (p[-1] - p0[-1])]))
+                cols.append(np.concatenate([rot, self.position_weight * (p[-1] - p0[-1])]))
             J[:, s] = (cols[0] - cols[1]) / (2 * h)
         # Truncated pseudo-inverse: directions of spindle motion that barely move the tip (at the upright
         # pose, A and B against C and D moves it not at all) are left alone. The gear-ratio error leaves
@@ -191,7 +200,7 @@ class IKFeedback(_Baseline):
         learned residual), within the travel. Updates episode `index`'s integrator."""
         L = self.layout
         target = obs[L.target]
-        e = np.concatenate([obs[L.rotvec], POSITION_WEIGHT * obs[L.dpos]])
+        e = np.concatenate([obs[L.rotvec], self.position_weight * obs[L.dpos]])
         phi = obs[L.spindles]
         extra = np.zeros(4) if extra is None else extra
         filtered, correction = self._state.get(index, (e, np.zeros(4)))
@@ -211,7 +220,17 @@ class IKFeedback(_Baseline):
             correction = np.clip(correction, -self.limit, self.limit)
         self._state[index] = (filtered, correction)
         travel = self.model_env.actuation.travel
-        return np.clip(self.target_angles(target) + correction + extra, travel[:, 0], travel[:, 1])
+        command = self.target_angles(target) + correction + extra
+        if self.sway_damping:
+            from ultra_spine_env.rotations import quat_to_mat
+
+            tip = obs[L.tip]
+            omega = quat_to_mat(tip[3:7]) @ tip[10:13]  # [rad/s], base frame
+            v = np.concatenate([omega, self.position_weight * tip[7:10]])
+            lin = self._lin.get(index)
+            P = lin[1] if lin is not None else self.pinv_jacobian(target)
+            command = command - self.sway_damping * (P @ v)
+        return np.clip(command, travel[:, 0], travel[:, 1])
 
     def act(self, obs: np.ndarray, index: int) -> np.ndarray:
         return self._drive(self.command(obs, index), obs[self.layout.spindles])

@@ -50,3 +50,21 @@ def test_open_loop_target_angles_come_from_the_exact_ik_fit():
 def test_unknown_controller():
     with pytest.raises(ValueError, match="unknown controller"):
         make_baseline("pid", gym.make("UltraSpine/Bend-v0"))
+
+
+def test_feedback_jacobian_matches_finite_differences_of_forward_statics():
+    from agents.baselines import IKFeedback
+
+    env = gym.make("UltraSpine/Bend-v0")
+    ctrl = IKFeedback(env.unwrapped.config, cutoff=0.0)
+    target = np.array([0.08, -0.05, 0.0])
+    P = ctrl.pinv_jacobian(target)
+    u = ctrl.model_env
+    phi0 = ctrl.target_angles(target)
+    _, (R0, p0) = u.reachable_pose(target)
+    dphi = np.array([0.004, -0.003, 0.002, 0.001])  # [rad]
+    R, p, _ = u.forward.solve(u.actuation.rest_lengths(phi0 + dphi), init=(R0, p0))
+    from ultra_spine_env.rotations import log_map
+
+    moved = np.concatenate([log_map(R[-1] @ R0[-1].T), 4.0 * (p[-1] - p0[-1])])
+    np.testing.assert_allclose(P @ moved, dphi, atol=2e-4)  # J+ undoes J for a small move
