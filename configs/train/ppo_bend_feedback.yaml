@@ -1,18 +1,20 @@
 # PPO on UltraSpine/Bend-v0 as a residual on ik_feedback (agents/wrappers.py): the policy adds up to
-# +-0.3 rad to the feedback baseline's spindle command, so it starts as ik_feedback and learns what the
+# +-0.05 rad to the feedback baseline's spindle command, so it starts as ik_feedback and learns what the
 # integral feedback misses (gear-ratio error up to 15 % per drum, drawn anew each episode).
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
-  n_timesteps: 160000      # longer runs (300k at half the learning rate, 240k+) did no better on held-out episodes
+  n_timesteps: 160000      # 320k did worse on held-out episodes (0.74): the residual traded final precision for speed
   n_envs: 2
   vec_env: subproc
   normalize: true
   action_mode: feedback_offset
-  max_offset: 0.3           # [rad]
+  max_offset: 0.05          # [rad]; at 0.15 (and 0.3) the residual ended less precise than ik_feedback (0.88 vs 0.91)
   env_kwargs:
     randomization:
       gear_ratio_error: 0.15
+    reward:
+      success: 5.0          # per step while successful (env default 1); see ppo_bend_twist_feedback.yaml
   policy_kwargs:
     net_arch: [64, 64]
     log_std_init: -2.0      # exploration std 0.14: residuals of ~0.04 rad around ik_feedback

@@ -8,6 +8,8 @@ UltraSpine/Bend-v0:
   env_kwargs:
     randomization:
       gear_ratio_error: 0.15
+    reward:
+      success: 5.0
   policy_kwargs:
     net_arch:
     - 64
@@ -29,6 +31,6 @@ UltraSpine/Bend-v0:
   checkpoint_freq: 20000
   final_eval_episodes: 100
   action_mode: feedback_offset
-  max_offset: 0.3
+  max_offset: 0.05
   seed: 0
   torch_threads: 1
