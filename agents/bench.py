@@ -2,8 +2,8 @@
 
 Every figure is measured against its baseline in the same process, interleaved: the env's step
 against a bare `mj_step` loop on its own model, resets, inverse and forward statics, SB3's
-SubprocVecEnv against one env, and training throughput of the default SAC and PPO configs. See
-docs/benchmarks.md for the figures, the command and the machine they were measured on.
+SubprocVecEnv against one env, and training throughput of the default SAC and PPO configs. The
+README's Benchmarks section has the figures, the command and the machine they were measured on.
 """
 
 from __future__ import annotations
