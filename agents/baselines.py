@@ -18,6 +18,7 @@ import numpy as np
 
 from ultra_spine_env.env import UltraSpineEnv
 from ultra_spine_env.env_config import EnvConfig
+from ultra_spine_env.rotations import log_map, quat_to_mat
 
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law
 #: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
@@ -66,7 +67,6 @@ class _Baseline:
     def reset(self) -> None:
         """Forget every episode's internal state."""
         self._state.clear()
-        getattr(self, "_lin", {}).clear()
 
     def _drive(self, phi_cmd: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates."""
@@ -90,7 +90,6 @@ class _Baseline:
             for i, start in enumerate(np.atleast_1d(episode_start)):
                 if start:
                     self._state.pop(i, None)
-                    getattr(self, "_lin", {}).pop(i, None)
         actions = np.stack([self.act(o, i) for i, o in enumerate(batch)])
         return (actions[0] if single else actions), None
 
@@ -155,7 +154,6 @@ class IKFeedback(_Baseline):
         self.gain = gain
         self.cutoff = cutoff
         self.relinearize = relinearize
-        self._lin: dict[int, tuple[np.ndarray, np.ndarray]] = {}
         self.alpha = min(1.0, self.model_env.dt / filter_s)
         self.limit = limit  # [rad] largest correction
         self._jac_cache: dict[tuple, np.ndarray] = {}
@@ -171,8 +169,6 @@ class IKFeedback(_Baseline):
     def pinv_jacobian_at(self, phi0: np.ndarray, target: np.ndarray) -> np.ndarray:
         """Pseudo-inverse (4, 6) of the weighted tip-pose Jacobian at spindle angles `phi0` [rad]
         (nominal hardware; forward statics started from the target's reachable pose)."""
-        from ultra_spine_env.rotations import log_map
-
         env = self.model_env
         _, init = env.reachable_pose(np.asarray(target, dtype=float))
         R0, p0, _ = env.forward.solve(env.actuation.rest_lengths(phi0), init=init)
@@ -200,36 +196,30 @@ class IKFeedback(_Baseline):
         learned residual), within the travel. Updates episode `index`'s integrator."""
         L = self.layout
         target = obs[L.target]
+        phi_target = self.target_angles(target)
         e = np.concatenate([obs[L.rotvec], self.position_weight * obs[L.dpos]])
         phi = obs[L.spindles]
         extra = np.zeros(4) if extra is None else extra
-        filtered, correction = self._state.get(index, (e, np.zeros(4)))
+        # Episode state: filtered error, correction, and (relinearize > 0) where J was last taken and its J+.
+        filtered, correction, lin = self._state.get(index, (e, np.zeros(4), None))
         filtered = filtered + self.alpha * (e - filtered)
-        command = self.target_angles(target) + correction + extra
         # Anti-windup: integrate only once the spindles have arrived where they were sent; while
         # they travel, the error says nothing about the gear ratios.
-        if np.max(np.abs(command - phi)) < self.max_step:
-            if self.relinearize > 0:
-                lin = self._lin.get(index)
-                if lin is None or np.max(np.abs(phi - lin[0])) > self.relinearize:
-                    lin = self._lin[index] = (phi.copy(), self.pinv_jacobian_at(phi, target))
-                P = lin[1]
-            else:
-                P = self.pinv_jacobian(target)
+        if np.max(np.abs(phi_target + correction + extra - phi)) < self.max_step:
+            if self.relinearize > 0 and (lin is None or np.max(np.abs(phi - lin[0])) > self.relinearize):
+                lin = (phi.copy(), self.pinv_jacobian_at(phi, target))
+            P = lin[1] if lin is not None else self.pinv_jacobian(target)
             correction = correction + self.gain * self.model_env.dt * (P @ filtered)
             correction = np.clip(correction, -self.limit, self.limit)
-        self._state[index] = (filtered, correction)
-        travel = self.model_env.actuation.travel
-        command = self.target_angles(target) + correction + extra
+        self._state[index] = (filtered, correction, lin)
+        command = phi_target + correction + extra
         if self.sway_damping:
-            from ultra_spine_env.rotations import quat_to_mat
-
             tip = obs[L.tip]
             omega = quat_to_mat(tip[3:7]) @ tip[10:13]  # [rad/s], base frame
             v = np.concatenate([omega, self.position_weight * tip[7:10]])
-            lin = self._lin.get(index)
             P = lin[1] if lin is not None else self.pinv_jacobian(target)
             command = command - self.sway_damping * (P @ v)
+        travel = self.model_env.actuation.travel
         return np.clip(command, travel[:, 0], travel[:, 1])
 
     def act(self, obs: np.ndarray, index: int) -> np.ndarray:

@@ -29,16 +29,16 @@ def offset_to_speed(
     return np.clip((cmd - obs[..., layout.spindles]) / max_step, -1.0, 1.0).astype(np.float32)
 
 
-class SpindleOffsetAction(gym.Wrapper):
-    """Action a in [-1, 1]^4: drive the spindles toward phi* + a * max_offset [rad] at full speed."""
+class _AngleAction(gym.Wrapper):
+    """An action that the wrapper turns into the env's speed commands from the last observation."""
 
-    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
+    def __init__(self, env: gym.Env, max_offset: float):
         super().__init__(env)
-        u = env.unwrapped
-        self.layout = ObsLayout(u.spine_cfg.n_vertebrae)
-        self.max_step = u.actuation.layout.motor.max_speed * u.dt  # [rad] per step
         self.max_offset = max_offset
         self._obs: np.ndarray | None = None
+
+    def _speed(self, obs: np.ndarray, action) -> np.ndarray:
+        raise NotImplementedError
 
     def reset(self, **kwargs: Any):
         obs, info = self.env.reset(**kwargs)
@@ -46,37 +46,42 @@ class SpindleOffsetAction(gym.Wrapper):
         return obs, info
 
     def step(self, action):
-        speed = offset_to_speed(self._obs, action, self.layout, self.max_step, self.max_offset)
-        obs, reward, terminated, truncated, info = self.env.step(speed)
+        obs, reward, terminated, truncated, info = self.env.step(self._speed(self._obs, action))
         self._obs = obs
         return obs, reward, terminated, truncated, info
 
 
-class FeedbackOffsetAction(gym.Wrapper):
+class SpindleOffsetAction(_AngleAction):
+    """Action a in [-1, 1]^4: drive the spindles toward phi* + a * max_offset [rad] at full speed."""
+
+    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
+        super().__init__(env, max_offset)
+        u = env.unwrapped
+        self.layout = ObsLayout(u.spine_cfg.n_vertebrae)
+        self.max_step = u.actuation.layout.motor.max_speed * u.dt  # [rad] per step
+
+    def _speed(self, obs, action):
+        return offset_to_speed(obs, action, self.layout, self.max_step, self.max_offset)
+
+
+class FeedbackOffsetAction(_AngleAction):
     """Action a in [-1, 1]^4: a residual on `ik_feedback`. The spindles are driven toward the
     feedback baseline's command plus a * max_offset [rad]; a zero action is `ik_feedback` itself."""
 
     def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
-        super().__init__(env)
+        super().__init__(env, max_offset)
         from agents.baselines import IKFeedback
 
         self.feedback = IKFeedback(env.unwrapped.config)
         self.layout = self.feedback.layout
         self.max_step = self.feedback.max_step
-        self.max_offset = max_offset
-        self._obs: np.ndarray | None = None
 
     def reset(self, **kwargs: Any):
-        obs, info = self.env.reset(**kwargs)
         self.feedback.reset()
-        self._obs = obs
-        return obs, info
+        return super().reset(**kwargs)
 
-    def step(self, action):
-        speed = feedback_offset_to_speed(self.feedback, self._obs, action, self.max_offset, 0)
-        obs, reward, terminated, truncated, info = self.env.step(speed)
-        self._obs = obs
-        return obs, reward, terminated, truncated, info
+    def _speed(self, obs, action):
+        return feedback_offset_to_speed(self.feedback, obs, action, self.max_offset, 0)
 
 
 def feedback_offset_to_speed(feedback, obs: np.ndarray, action: np.ndarray, max_offset: float, index: int):

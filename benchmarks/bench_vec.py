@@ -107,19 +107,18 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
         pids = [p.pid for p in vec.processes]
         workers_cpu = [0.0]
 
+        def vec_steps(venv) -> int:
+            for a in an:
+                venv.step(a)
+            return BLOCK * n_workers
+
         def vec_block() -> int:
             before = [_process_cpu_s(pid) for pid in pids]
-            for a in an:
-                vec.step(a)
+            steps = vec_steps(vec)
             after = [_process_cpu_s(pid) for pid in pids]
             if None not in before + after:
                 workers_cpu[0] += sum(b - a for a, b in zip(before, after))
-            return BLOCK * n_workers
-
-        def pinned_block() -> int:
-            for a in an:
-                pinned.step(a)
-            return BLOCK * n_workers
+            return steps
 
         def probe(k: int):
             def block() -> int:
@@ -131,7 +130,7 @@ def run(seconds: float = 2.0, env_id: str = "UltraSpine/Bend-v0", n_workers: int
 
         blocks = {"single": single_block, "vec": vec_block, "one_process": probe(1), "processes": probe(n_workers)}
         if pinned is not None:
-            blocks["pinned"] = pinned_block
+            blocks["pinned"] = lambda: vec_steps(pinned)
         for block in blocks.values():
             block()  # warm-up
         workers_cpu[0] = 0.0

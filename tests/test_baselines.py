@@ -3,8 +3,9 @@ import numpy as np
 import pytest
 
 import ultra_spine_env  # noqa: F401
-from agents.baselines import BASELINES, IKOpenLoop, make_baseline
+from agents.baselines import BASELINES, IKFeedback, IKOpenLoop, make_baseline
 from agents.evaluation import evaluate, run_episode
+from ultra_spine_env.rotations import log_map
 
 IDS = list(ultra_spine_env.ENV_IDS)
 
@@ -53,8 +54,6 @@ def test_unknown_controller():
 
 
 def test_feedback_jacobian_matches_finite_differences_of_forward_statics():
-    from agents.baselines import IKFeedback
-
     env = gym.make("UltraSpine/Bend-v0")
     ctrl = IKFeedback(env.unwrapped.config, cutoff=0.0)
     target = np.array([0.08, -0.05, 0.0])
@@ -64,7 +63,5 @@ def test_feedback_jacobian_matches_finite_differences_of_forward_statics():
     _, (R0, p0) = u.reachable_pose(target)
     dphi = np.array([0.004, -0.003, 0.002, 0.001])  # [rad]
     R, p, _ = u.forward.solve(u.actuation.rest_lengths(phi0 + dphi), init=(R0, p0))
-    from ultra_spine_env.rotations import log_map
-
-    moved = np.concatenate([log_map(R[-1] @ R0[-1].T), 4.0 * (p[-1] - p0[-1])])
+    moved = np.concatenate([log_map(R[-1] @ R0[-1].T), ctrl.position_weight * (p[-1] - p0[-1])])
     np.testing.assert_allclose(P @ moved, dphi, atol=2e-4)  # J+ undoes J for a small move
