@@ -426,7 +426,10 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | 
             model.learn(
                 remaining, callback=callbacks, progress_bar=True, reset_num_timesteps=not resume, tb_log_name="run"
             )
-    except KeyboardInterrupt:
+    except BaseException as err:
+        if not _caused_by_ctrl_c(err):
+            _write_status(run_dir, "failed", model)
+            raise
         _save_all(model, run_dir, tag="interrupted")
         _write_status(run_dir, "interrupted", model)
         print(
@@ -434,10 +437,9 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | 
             f"(continue with --resume {run_dir})",
             file=sys.stderr,
         )
-        raise
-    except BaseException:
-        _write_status(run_dir, "failed", model)
-        raise
+        if isinstance(err, KeyboardInterrupt):
+            raise
+        raise KeyboardInterrupt from err
     finally:
         venv.close()
         eval_env.close()
@@ -448,6 +450,19 @@ def train(cfg: TrainConfig, run_dir: Path, resume: bool = False, command: str | 
         print_table(evaluation)
         return evaluation
     return None
+
+
+def _caused_by_ctrl_c(err: BaseException) -> bool:
+    """Whether `err` is a KeyboardInterrupt or was raised while handling one: Ctrl-C during a
+    checkpoint's write makes torch's zip writer fail on exit with a RuntimeError instead (the
+    half-written checkpoint is then skipped by --resume)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -168,3 +168,18 @@ def test_cli_reports_config_errors(capsys):
 def test_train_script_is_thin():
     assert len((REPO / "train.py").read_text().splitlines()) < 15
     assert os.access(REPO / "train.py", os.R_OK)
+
+
+def test_an_error_raised_while_handling_ctrl_c_counts_as_ctrl_c():
+    from agents.train import _caused_by_ctrl_c
+
+    try:
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise RuntimeError("unexpected pos 11134 vs 11104") from None  # as torch's zip writer does
+    except RuntimeError as err:
+        suppressed = err
+    assert _caused_by_ctrl_c(suppressed)  # `from None` hides the cause, not the context
+    assert _caused_by_ctrl_c(KeyboardInterrupt())
+    assert not _caused_by_ctrl_c(RuntimeError("a real failure"))
