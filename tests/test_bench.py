@@ -69,3 +69,24 @@ def test_bench_rejects_unknown_sections():
 
     with pytest.raises(SystemExit, match="nonsense"):
         main(["bench", "--only", "nonsense"])
+
+
+def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
+    from ultra_spine_agents.benchmarks.run_all import summary
+
+    def env_figures(reset_ms: float) -> dict:
+        one = {"cpu": 1.0, "wall": 1.0}
+        resets = {kind: {c: {"mean": reset_ms, "p95": reset_ms} for c in ("cpu", "wall")} for kind in ("neutral", "ik")}
+        return {
+            "raw_mj_steps_per_s": one,
+            "env_steps_per_s": one,
+            "env_over_raw": one,
+            "env_over_physics": one,
+            "reset_ms": resets,
+        }
+
+    rows = summary({"env": {"UltraSpine/Bend-v0": env_figures(2.0), "UltraSpine/Track-v0": env_figures(60.0)}})
+    by_name = {r["figure"]: r for r in rows}
+    assert by_name["reset_ms mean [Bend-v0, ik]"]["target"] == "<= 5" and by_name["reset_ms mean [Bend-v0, ik]"]["met"]
+    track = by_name["reset_ms mean [Track-v0, ik]"]
+    assert track["cpu"] == 60.0 and track["target"] is None and track["met"] is None

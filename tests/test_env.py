@@ -252,3 +252,4 @@ def test_precision_term_known_answer():
     e = info["tip_orientation_error"] / 0.02 + info["tip_position_error"] / 0.005
     assert info["reward_precision"] == pytest.approx(2.0 * np.exp(-e), rel=1e-12)
     assert vinfo["reward_precision"][0] == pytest.approx(info["reward_precision"], rel=1e-12)
+    assert type(info["reward_precision"]) is float  # as the other terms, not a numpy scalar

@@ -79,4 +79,4 @@ def test_installed_wheel_makes_both_ids_and_evaluates_a_shipped_policy_from_anot
     assert proc.returncode == 0, proc.stderr
     report = json.loads(out.read_text())
     assert set(report["controllers"]) == {"bend", "ik_open_loop"}
-    assert "site-packages" in report["controllers"]["bend"]["source"]
+    assert report["controllers"]["bend"]["source"] == "ultra_spine_agents/pretrained/bend/model.zip"  # not a local path

@@ -29,7 +29,7 @@ from ultra_spine_agents.evaluation import (
 from ultra_spine_env import ENV_IDS
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
-from .runs import resolve_policy
+from .runs import portable_policy_path, resolve_policy
 
 DEFAULT_ENV = "UltraSpine/Bend-v0"
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -182,7 +182,7 @@ def run(args: argparse.Namespace) -> int:
         evaluations = evaluate_many(
             specs, args.env, args.episodes, args.seed, env_kwargs, bar.update, workers=args.workers
         )
-    sources = {s.label: s.source for s in specs}
+    sources = {s.label: portable_policy_path(s.source) if s.kind == "policy" else s.source for s in specs}
     report = evaluation_report(evaluations, args.env, args.seed, env_kwargs, sources)
     report["success_thresholds"] = {
         "orientation_rad": config.success_orientation,

@@ -7,7 +7,9 @@ policy and the baselines of its task (set-points: ik_open_loop, ik_feedback, ik_
 oracle's row; tracking: ik_open_loop, i.e. feed-forward IK along the reference, and ik_feedback) on the
 same held-out episodes, with the hardware mismatch it was trained for (its config's randomization; the
 reward weights of training do not matter to an evaluation), and writes per policy the JSON and the
-error plot into --out-dir and all tables into <out-dir>/pretrained.md.
+error plot into --out-dir and all tables into <out-dir>/pretrained.md. A tracking policy is evaluated twice:
+on its config's references (random by default) and on the bend-and-return profile (`TRACKING_PROFILES`),
+the second into pretrained_<name>_bend_and_return.{json,png}.
 """
 
 from __future__ import annotations
@@ -25,17 +27,35 @@ SET_POINT_BASELINES = "ik_open_loop,ik_feedback,ik_adaptive"
 TRACKING_BASELINES = "ik_open_loop,ik_feedback"
 
 
-def evaluation_args(name: str, episodes: int, workers: int, out: Path) -> tuple[str, list[str]]:
-    """(env id, `ultra-spine evaluate` arguments) of the shipped policy `name`."""
+#: The extra reference profile a tracking policy is evaluated on (beside its config's own).
+TRACKING_PROFILES = ("bend_and_return",)
+
+
+def evaluation_args(
+    name: str, episodes: int, workers: int, out: Path, profile: str | None = None
+) -> tuple[str, str, list[str]]:
+    """(env id, report stem, `ultra-spine evaluate` arguments) of the shipped policy `name`; `profile`
+    replaces a tracking policy's reference profile (`track.profile`), the stem then ends in it."""
     folder = PRETRAINED_DIR / name
     ((env_id, body),) = yaml.safe_load((folder / "config.yml").read_text()).items()
     kwargs = {k: v for k, v in body.get("env_kwargs", {}).items() if k != "reward"}
     baselines = TRACKING_BASELINES if "Track" in env_id else SET_POINT_BASELINES
-    return env_id, [
+    stem = f"pretrained_{name}"
+    if profile is not None:
+        kwargs["track"] = {**kwargs.get("track", {}), "profile": profile}
+        stem += f"_{profile}"
+    return env_id, stem, [
         "evaluate", "--env", env_id, "--policy", name, "--controller", baselines,
         "--env-kwargs", json.dumps(kwargs), "--episodes", str(episodes), "--workers", str(workers),
-        "--no-progress", "--json", str(out / f"pretrained_{name}.json"), "--plot", str(out / f"pretrained_{name}.png"),
+        "--no-progress", "--json", str(out / f"{stem}.json"), "--plot", str(out / f"{stem}.png"),
     ]  # fmt: skip
+
+
+def report_jobs(name: str) -> list[str | None]:
+    """The reference profiles to evaluate `name` on: its own (None), and for a tracking policy
+    `TRACKING_PROFILES`."""
+    ((env_id, _),) = yaml.safe_load((PRETRAINED_DIR / name / "config.yml").read_text()).items()
+    return [None, *TRACKING_PROFILES] if "Track" in env_id else [None]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -52,11 +72,13 @@ def main(argv: list[str] | None = None) -> int:
     names = args.only.split(",") if args.only else shipped_policies()
     rc, tables = 0, []
     for name in names:
-        env_id, cli_args = evaluation_args(name, args.episodes, args.workers, out)
-        print(f"\n### {name}: {env_id}\n", flush=True)
-        rc |= cli_main(cli_args)
-        report = json.loads((out / f"pretrained_{name}.json").read_text())
-        tables.append(f"### {name}: {env_id}\n\n{format_table(report)}\n")
+        for profile in report_jobs(name):
+            env_id, stem, cli_args = evaluation_args(name, args.episodes, args.workers, out, profile)
+            title = f"{name}: {env_id}" + (f", {profile} references" if profile else "")
+            print(f"\n### {title}\n", flush=True)
+            rc |= cli_main(cli_args)
+            report = json.loads((out / f"{stem}.json").read_text())
+            tables.append(f"### {title}\n\n{format_table(report)}\n")
     (out / "pretrained.md").write_text("\n".join(tables))
     return rc
 

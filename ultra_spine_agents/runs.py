@@ -40,6 +40,16 @@ def shipped_policies() -> list[str]:
     return sorted(d.name for d in PRETRAINED_DIR.iterdir() if (d / "model.zip").is_file())
 
 
+def portable_policy_path(path: str | Path) -> str:
+    """`path` as a report records it: a shipped policy's zip relative to the installed package
+    (`ultra_spine_agents/pretrained/<name>/model.zip`, the same on every machine), any other as given."""
+    try:
+        inside = Path(path).resolve().relative_to(PRETRAINED_DIR)
+    except ValueError:
+        return str(path)
+    return (Path(PRETRAINED_DIR.parent.name) / PRETRAINED_DIR.name / inside).as_posix()
+
+
 def resolve_policy(path_or_name: str | Path) -> Path:
     """The model zip of a policy given as a zip, a run folder, or a shipped policy's name.
 

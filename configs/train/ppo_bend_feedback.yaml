@@ -7,7 +7,7 @@ UltraSpine/Bend-v0:
   n_timesteps: 1500000
   n_envs: 16
   vec_env: native
-  env_threads: 1
+  env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
   torch_threads: 1
   normalize: true
   action_mode: feedback_offset

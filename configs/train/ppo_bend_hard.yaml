@@ -7,7 +7,7 @@ UltraSpine/Bend-v0:
   n_timesteps: 4000000
   n_envs: 32
   vec_env: native
-  env_threads: 1
+  env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
   torch_threads: 1
   normalize: true           # VecNormalize on observations, saved with the model
   env_kwargs:

@@ -1,13 +1,13 @@
 # PPO from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
-# (drawn anew each episode): the policy must compensate. One env thread and one torch thread: two such
-# runs at once on a 2-core machine train at nearly twice the rate of one on both cores.
+# (drawn anew each episode): the policy must compensate. The env on all CPUs, one torch thread (two
+# runs at once on a 2-core machine train at nearly twice the rate of one: give each --set env_threads=1).
 UltraSpine/BendTwist-v0:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 1500000
   n_envs: 32
   vec_env: native
-  env_threads: 1
+  env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
   torch_threads: 1
   normalize: true           # VecNormalize on observations, saved with the model
   env_kwargs:

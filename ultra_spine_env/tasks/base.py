@@ -91,8 +91,11 @@ def success(q: StepQuantities):
 
 
 def precision(q: StepQuantities):
-    """exp(-(e_rot / success_orientation + e_pos / success_position)): 1 at the target, steepest there."""
-    return np.exp(-q.error_in_thresholds)
+    """exp(-(e_rot / success_orientation + e_pos / success_position)): 1 at the target, steepest there.
+    A float for one env (as the other terms), an array over a vector env's batch; numpy's exp in both,
+    so the two agree bit for bit."""
+    value = np.exp(-q.error_in_thresholds)
+    return float(value) if isinstance(q.error_in_thresholds, float) else value
 
 
 class Task:

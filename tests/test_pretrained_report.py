@@ -1,0 +1,27 @@
+"""`pretrained_report` evaluates each shipped policy with its task's baselines, tracking ones on two profiles."""
+
+import json
+
+from ultra_spine_agents.pretrained_report import TRACKING_PROFILES, evaluation_args, report_jobs
+
+
+def test_tracking_policies_are_also_evaluated_on_the_bend_and_return_profile(tmp_path):
+    assert report_jobs("track") == [None, *TRACKING_PROFILES] and "bend_and_return" in TRACKING_PROFILES
+    assert report_jobs("bend") == [None]
+    env_id, stem, args = evaluation_args("track", 10, 1, tmp_path, "bend_and_return")
+    assert env_id == "UltraSpine/Track-v0" and stem == "pretrained_track_bend_and_return"
+    kwargs = json.loads(args[args.index("--env-kwargs") + 1])
+    assert kwargs["track"]["profile"] == "bend_and_return" and "reward" not in kwargs
+    assert args[args.index("--json") + 1] == str(tmp_path / "pretrained_track_bend_and_return.json")
+    _, stem, args = evaluation_args("bend", 10, 1, tmp_path)
+    kwargs = json.loads(args[args.index("--env-kwargs") + 1])
+    assert stem == "pretrained_bend" and "track" not in kwargs and kwargs["randomization"]["gear_ratio_error"] == 0.15
+    assert args[args.index("--controller") + 1] == "ik_open_loop,ik_feedback,ik_adaptive"
+
+
+def test_reports_record_a_shipped_policy_relative_to_the_package(tmp_path):
+    from ultra_spine_agents.runs import portable_policy_path, resolve_policy
+
+    assert portable_policy_path(resolve_policy("bend")) == "ultra_spine_agents/pretrained/bend/model.zip"
+    own = tmp_path / "run" / "model.zip"
+    assert portable_policy_path(own) == str(own)  # anything else as given
