@@ -9,6 +9,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import ultra_spine_env
 from ultra_spine_env.config import CONFIG_DIR
+from ultra_spine_env.errors import ConfigError
 
 IDS = list(ultra_spine_env.ENV_IDS)
 SET_POINT_IDS = [i for i in IDS if "Track" not in i]
@@ -253,3 +254,24 @@ def test_precision_term_known_answer():
     assert info["reward_precision"] == pytest.approx(2.0 * np.exp(-e), rel=1e-12)
     assert vinfo["reward_precision"][0] == pytest.approx(info["reward_precision"], rel=1e-12)
     assert type(info["reward_precision"]) is float  # as the other terms, not a numpy scalar
+
+
+def test_spindle_correction_is_the_least_squares_correction_of_the_tip_error():
+    env = gym.make("UltraSpine/Bend-v0", observe_spindle_correction=True, randomization={"gear_ratio_error": 0.15})
+    obs, _ = env.reset(seed=3)
+    for _ in range(20):
+        obs, *_ = env.step(np.array([0.5, -0.3, 0.2, 0.1], np.float32))
+    u, s = env.unwrapped, env.unwrapped.observation_structure
+    task = u.task
+    J = u.design.tip_jacobian(task.target_phi, task.target_pose, 4.0)  # (rotation, 4 * position) per rad
+    singular = np.linalg.svd(J, compute_uv=False)
+    assert singular.min() >= 0.15 * singular.max()  # no direction truncated at this target: plain least squares
+    e = np.concatenate([obs[s["tip_rotation_error"]], 4.0 * obs[s["tip_position_error"]]]).astype(float)
+    expected = np.linalg.lstsq(J, e, rcond=None)[0]
+    np.testing.assert_allclose(obs[s["spindle_correction"]], expected, rtol=1e-5, atol=1e-6)  # float32
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v0").observation_space.shape[0] + 4
+
+
+def test_spindle_correction_is_refused_for_tracking_with_the_key_named():
+    with pytest.raises(ConfigError, match="observe_spindle_correction"):
+        gym.make("UltraSpine/Track-v0", observe_spindle_correction=True)

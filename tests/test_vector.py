@@ -35,14 +35,29 @@ def _assert_step_equal(single, vector, i):
         np.testing.assert_allclose(np.asarray(vi[k][i], float), np.asarray(v, float), rtol=0, atol=1e-12, err_msg=k)
 
 
-@pytest.mark.parametrize("env_id", list(ultra_spine_env.ENV_IDS))
-def test_env_i_is_the_single_env_seeded_seed_plus_i_across_autoresets(env_id):
+CORRECTION = {"observe_spindle_correction": True}
+EQUIVALENCE_CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
+    ("UltraSpine/Bend-v0", CORRECTION),
+    ("UltraSpine/BendTwist-v0", CORRECTION),
+]
+
+
+@pytest.mark.parametrize(
+    ("env_id", "extra"), EQUIVALENCE_CASES, ids=lambda x: x if isinstance(x, str) else str(bool(x))
+)
+def test_env_i_is_the_single_env_seeded_seed_plus_i_across_autoresets(env_id, extra):
     n, seed = 5, 11
     venv = gym.make_vec(
-        env_id, num_envs=n, vectorization_mode="vector_entry_point", max_episode_steps=EPISODE, threads=2, **RANDOM
+        env_id,
+        num_envs=n,
+        vectorization_mode="vector_entry_point",
+        max_episode_steps=EPISODE,
+        threads=2,
+        **RANDOM,
+        **extra,
     )
     assert venv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    singles, first = _singles(env_id, n, seed)
+    singles, first = _singles(env_id, n, seed, **extra)
     vo, vi = venv.reset(seed=seed)
     for i, (o, info) in enumerate(first):
         _assert_step_equal((o, 0.0, False, False, info), (vo, np.zeros(n), [False] * n, [False] * n, vi), i)

@@ -22,12 +22,12 @@ import numpy as np
 
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.observation import ObservationStructure
-from ultra_spine_env.plant import SpineDesign
+from ultra_spine_env.plant import CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
 from ultra_spine_env.rotations import quat_to_mat
 
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law
 #: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
-POSITION_WEIGHT = 4.0
+POSITION_WEIGHT = CORRECTION_POSITION_WEIGHT
 
 
 class ObsLayout:
@@ -197,13 +197,9 @@ class IKFeedback(_Baseline):
         _, init = design.reachable_pose(np.asarray(target, dtype=float))
         pose = design.equilibrium(phi0, init=init)
         J = design.tip_jacobian(phi0, pose, self.position_weight)
-        # Truncated pseudo-inverse: directions of spindle motion that barely move the tip (at the upright
-        # pose, A and B against C and D moves it not at all) are left alone. The gear-ratio error leaves
-        # a residual the spindles cannot remove, and the nominal Jacobian's weak directions would drift
-        # far on it (0.3 rad), to where the hardware's tip errors are large.
-        U, S, Vt = np.linalg.svd(J, full_matrices=False)
-        inv = np.where(S >= self.cutoff * S[0], 1.0 / np.maximum(S, 1e-12), 0.0)
-        return (Vt.T * inv) @ U.T
+        # Truncated: the gear-ratio error leaves a residual the spindles cannot remove, and the nominal
+        # Jacobian's weak directions would drift far on it (0.3 rad), to where the hardware's tip errors are large.
+        return truncated_pinv(J, self.cutoff)
 
     def command(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
         """Spindle angles [rad] to drive to: phi_target + correction (+ `extra`, an offset added by a

@@ -115,6 +115,9 @@ class UltraSpineEnv(gym.Env):
     | `tip_position_error` | 3 | target centroid minus tip centroid | m |
     | `tip_error_scaled` | 6 | tanh of the two errors over success_orientation, success_position | - |
     | | | (`observe_scaled_errors`, on in the shipped configs) | |
+    | `spindle_correction` | 4 | the tip error mapped to spindle angles: the nominal model's truncated | rad |
+    | | | least-squares correction at the target (`SpineDesign.tip_correction_map`, what | |
+    | | | `ik_feedback` integrates); set-point tasks, with `observe_spindle_correction` | |
     | `cable_tensions` | n_cables | only with `observe_tensions` | N |
 
     ## Target
@@ -153,7 +156,8 @@ class UltraSpineEnv(gym.Env):
     v0 (package 0.3): the spring-cable law of NTRT (slack cables), the drive's current limit and stall,
     rod contacts, Euler at 2.5 ms; `tip_error_scaled` in the observation (69 -> 75 entries: with the
     raw errors alone, normalised by their spread over whole moves, learning from scratch stalled at
-    about 12 mrad).
+    about 12 mrad). Optional `spindle_correction` entry (`observe_spindle_correction`, off by default:
+    75 -> 79 entries), for learning the last milliradians on hardware whose gear ratios are off.
     v0 (package 0.2): first release.
     """
 
@@ -194,6 +198,7 @@ class UltraSpineEnv(gym.Env):
         self._sl_errors = slice(s["tip_rotation_error"].start, s["tip_position_error"].stop)
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
+        self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
         qpos, qvel = self.plant.vertebra_state()
@@ -304,6 +309,8 @@ class UltraSpineEnv(gym.Env):
         out[self._sl_errors] = errors  # rotation vector, position difference
         if self._sl_scaled is not None:
             out[self._sl_scaled] = np.tanh(np.asarray(errors) / self._error_scales)
+        if self._sl_correction is not None:  # the vector env's expression, for the same bits
+            out[self._sl_correction] = (task.correction_map * np.asarray(errors)[None, :]).sum(axis=-1)
         if self._sl_tensions is not None:
             out[self._sl_tensions] = tensions
         # Reward terms (ultra_spine_env.tasks.base), then the info.

@@ -86,6 +86,11 @@ class EnvConfig:
     observe_scaled_errors: bool = spec(
         "append the tip errors in units of the success thresholds, through tanh (fine near the target)", default=False
     )
+    observe_spindle_correction: bool = spec(
+        "append the tip error mapped to spindle angles through the nominal tip Jacobian at the target "
+        "(the correction ik_feedback integrates; set-point tasks only)",
+        default=False,
+    )
 
 
 def _merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:

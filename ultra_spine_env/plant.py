@@ -24,6 +24,22 @@ from .geometry import pose_family
 from .physics import SpinePhysics
 from .statics import ForwardStatics, InverseStatics
 
+#: Metres of tip position error weighed like one radian of orientation error in a spindle correction
+#: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
+CORRECTION_POSITION_WEIGHT = 4.0
+#: Singular values of the tip Jacobian below this fraction of the largest are dropped from a correction.
+CORRECTION_CUTOFF = 0.15
+
+
+def truncated_pinv(J: np.ndarray, cutoff: float) -> np.ndarray:
+    """Pseudo-inverse of `J` without the directions whose singular value is below `cutoff` times the
+    largest: spindle motions that barely move the tip (at the upright pose, A and B against C and D
+    move it not at all) are left alone, rather than driven far on a residual they cannot remove."""
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    inv = np.where(S >= cutoff * S[0], 1.0 / np.maximum(S, 1e-12), 0.0)
+    return (Vt.T * inv) @ U.T
+
+
 Pose = tuple[np.ndarray, np.ndarray]  # rotations (n, 3, 3), centroids (n, 3) [m]
 
 
@@ -134,6 +150,20 @@ class SpineDesign:
         n = self.spine_cfg.n_vertebrae - 1
         tip = S[6 * (n - 1) : 6 * n] @ (-act.X * act.G)  # rows (dp, dr)
         return np.concatenate([tip[3:], position_weight * tip[:3]])
+
+    def tip_correction_map(
+        self,
+        phi: np.ndarray,
+        pose: Pose,
+        position_weight: float = CORRECTION_POSITION_WEIGHT,
+        cutoff: float = CORRECTION_CUTOFF,
+    ) -> np.ndarray:
+        """The spindle-angle correction [rad] per tip error, (n_spindles, 6): c = M (rotation vector [rad],
+        position difference [m]) is the truncated least-squares solution of J c = (rotation,
+        `position_weight` * position) error, J = `tip_jacobian` at `phi` [rad] and its equilibrium `pose`
+        (nominal hardware): what `ik_feedback` integrates (`truncated_pinv` with `cutoff`)."""
+        J = self.tip_jacobian(phi, pose, position_weight)
+        return truncated_pinv(J, cutoff) * np.array([1.0, 1.0, 1.0, position_weight, position_weight, position_weight])
 
     def sway_modes(self, phi: np.ndarray, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The nominal spine's small oscillations about its equilibrium `pose` for spindle angles `phi`:

@@ -138,6 +138,7 @@ class UltraSpineVectorEnv(VectorEnv):
         self._sl_errors = slice(s["tip_rotation_error"].start, s["tip_position_error"].stop)
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
+        self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
         self._noise = c.randomization.observation_noise
@@ -317,6 +318,8 @@ class UltraSpineVectorEnv(VectorEnv):
         out[:, self._sl_errors] = errors
         if self._sl_scaled is not None:
             out[:, self._sl_scaled] = np.tanh(errors / self._error_scales)
+        if self._sl_correction is not None:
+            out[:, self._sl_correction] = (tb.correction_map[idx] * errors[:, None, :]).sum(axis=-1)
         if self._sl_tensions is not None:
             out[:, self._sl_tensions] = tensions
         self._obs[idx] = out

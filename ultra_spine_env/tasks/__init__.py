@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 from ..env_config import EnvConfig
+from ..errors import ConfigError
 from ..plant import SpineDesign
 from .base import StepQuantities, Task, pose_error, pose_errors
 from .pose import PoseTask, PoseTaskBatch
@@ -36,6 +37,11 @@ def make_task(design: SpineDesign, config: EnvConfig) -> Task:
     """The task named by `config.task`, on `design`."""
     w = config.workspace
     if config.task.startswith("track"):
+        if config.observe_spindle_correction:
+            raise ConfigError(
+                "observe_spindle_correction is for the set-point tasks (bend, bend_twist), not a tracking task",
+                key="observe_spindle_correction",
+            )
         t = config.track
         return TrackTask(
             design,
@@ -62,4 +68,5 @@ def make_task(design: SpineDesign, config: EnvConfig) -> Task:
         config.success_orientation,
         config.success_position,
         config.reward,
+        spindle_correction=config.observe_spindle_correction,
     )

@@ -14,6 +14,12 @@ from ..plant import Pose, SpineDesign
 from ..rotations import log_map_batch
 from .base import Task, pose_errors
 
+SPINDLE_CORRECTION = (
+    "the tip error (rotation vector, position difference) mapped to spindle angles by "
+    "SpineDesign.tip_correction_map at the target's angles: the nominal model's least-squares correction, "
+    "what ik_feedback integrates"
+)
+
 
 class PoseTask(Task):
     """A target (theta_x, theta_y, psi) [rad per gap] of the pose family, uniform in a workspace box.
@@ -28,6 +34,7 @@ class PoseTask(Task):
         theta_max, psi_max: the workspace box [rad per gap].
         success_orientation, success_position: success thresholds [rad], [m].
         weights: reward term weights, by name.
+        spindle_correction: observe the tip error mapped to spindle angles (`correction_map`).
     """
 
     name = "pose"
@@ -41,10 +48,14 @@ class PoseTask(Task):
         success_orientation: float,
         success_position: float,
         weights: Mapping[str, float],
+        spindle_correction: bool = False,
     ):
         self.name = name
         super().__init__(weights)
         self.design = design
+        #: (n_spindles, 6) map of the tip error to a spindle correction at the target (`spindle_correction`), or None.
+        self.correction_map: np.ndarray | None = None
+        self._spindle_correction = spindle_correction
         self.theta_max = theta_max
         self.psi_max = psi_max if name.endswith("twist") else 0.0
         self.success_orientation = success_orientation
@@ -65,7 +76,11 @@ class PoseTask(Task):
             ),
             Entry("tip_rotation_error", 3, "rad", "tip orientation error, rotation vector from the tip to the target"),
             Entry("tip_position_error", 3, "m", "tip position error, target centroid minus tip centroid"),
-        ]
+        ] + (
+            [Entry("spindle_correction", self.design.n_spindles, "rad", SPINDLE_CORRECTION)]
+            if self._spindle_correction
+            else []
+        )
 
     def sample_start(self, rng: np.random.Generator) -> np.ndarray:
         """A start pose (theta_x, theta_y, psi) [rad per gap] of reset option start="ik": uniform in the box."""
@@ -89,6 +104,8 @@ class PoseTask(Task):
         self.target = np.asarray(target, dtype=float)
         self.family_pose: Pose = self.design.family_pose(self.target)
         self.target_phi, self.target_pose = self.design.reachable_pose(self.target, self.family_pose)
+        if self._spindle_correction:
+            self.correction_map = self.design.tip_correction_map(self.target_phi, self.target_pose)
         (Rt, pt), (Rf, pf) = self.target_pose, self.family_pose
         self._refs = (np.stack([Rt[-1], Rf[-1]]), np.stack([pt[-1], pf[-1]]), [pt[-1].tolist(), pf[-1].tolist()])
 
@@ -115,6 +132,7 @@ class PoseTaskBatch:
         self.target_phi = np.zeros((N, s))
         self.ref_R = np.zeros((N, 2, 3, 3))  # target and family pose of the top vertebra
         self.ref_p = np.zeros((N, 2, 3))
+        self.correction_map = np.zeros((N, s, 6)) if t0.correction_map is not None else None
         for i in range(N):
             self.update(i)
 
@@ -127,6 +145,8 @@ class PoseTaskBatch:
         self.target[i] = t.target
         self.target_phi[i] = t.target_phi
         self.ref_R[i], self.ref_p[i] = t._refs[0], t._refs[1]
+        if self.correction_map is not None:
+            self.correction_map[i] = t.correction_map
 
     def tip_errors(self, R_tip: np.ndarray, p_tip: np.ndarray, idx=slice(None)):
         """For tips R (n, 3, 3), p (n, 3) of the spines `idx`: orientation and position errors [rad, m] (n,),
