@@ -12,6 +12,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+import yaml
 
 import ultra_spine_env  # noqa: F401
 from ultra_spine_agents.baselines import make_baseline
@@ -204,3 +205,28 @@ def test_a_policy_inside_an_action_wrapper_is_checked_through_it(tiny_policy, mo
     assert isinstance(ctrl, Wrapped) and ctrl.name == "tiny_policy"
     with pytest.raises(evaluation.CheckpointError, match="observes shape"):
         ControllerSpec("policy", str(tiny_policy)).build(gym.make(ENV, observe_tensions=True))
+
+
+def test_a_policy_trained_on_an_extra_observation_entry_is_evaluated_on_it(tmp_path, capsys):
+    from ultra_spine_agents.evaluate import with_policy_observation
+    from ultra_spine_agents.evaluation import ControllerSpec
+
+    def policy_folder(name: str, kwargs: dict) -> str:
+        folder = tmp_path / name
+        folder.mkdir()
+        (folder / "model.zip").write_bytes(b"")
+        (folder / "config.yml").write_text(yaml.safe_dump({"UltraSpine/Bend-v0": {"env_kwargs": kwargs}}))
+        return str(folder / "model.zip")
+
+    flagged = policy_folder("a", {"observe_spindle_correction": True, "randomization": {"gear_ratio_error": 0.15}})
+    plain = policy_folder("b", {"observe_spindle_correction": False})
+    base = {"randomization": {"gear_ratio_error": 0.3}}
+    specs = [ControllerSpec("policy", flagged), ControllerSpec("baseline", "ik_feedback")]
+    out = with_policy_observation("evaluate", base, specs)
+    assert out == {**base, "observe_spindle_correction": True}  # the observation key only, not the hardware
+    assert with_policy_observation("evaluate", {"observe_spindle_correction": False}, specs) == {
+        "observe_spindle_correction": False
+    }  # --env-kwargs wins (the shape check then tells a mismatch)
+    with pytest.raises(SystemExit):
+        with_policy_observation("evaluate", base, [ControllerSpec("policy", flagged), ControllerSpec("policy", plain)])
+    assert "observe_spindle_correction=True and False" in capsys.readouterr().err

@@ -29,7 +29,7 @@ from ultra_spine_agents.evaluation import (
 from ultra_spine_env import ENV_IDS
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
-from .runs import portable_policy_path, resolve_policy
+from .runs import model_files, portable_policy_path, resolve_policy
 
 DEFAULT_ENV = "UltraSpine/Bend-v0"
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -83,6 +83,33 @@ def parse_env_kwargs(command: str, text: str) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise fail(command, f"--env-kwargs {text!r} must be a JSON object ({{...}}), got {type(value).__name__}")
     return value
+
+
+#: Env keys that shape the observation: a policy's run config sets them for the env it is evaluated in.
+OBSERVATION_KEYS = ("observe_scaled_errors", "observe_spindle_correction", "observe_tensions")
+
+
+def with_policy_observation(command: str, env_kwargs: dict[str, Any], specs: Sequence[ControllerSpec]) -> dict:
+    """`env_kwargs` plus the observation keys (`OBSERVATION_KEYS`) of the policies' run configs that
+    --env-kwargs does not set, so a policy trained on an extra observation entry is evaluated on it."""
+    import yaml
+
+    out, origin = dict(env_kwargs), {}
+    for s in specs:
+        if s.kind != "policy" or (config := model_files(s.source).config) is None:
+            continue
+        ((_, body),) = yaml.safe_load(config.read_text()).items()
+        for key, value in (body.get("env_kwargs") or {}).items():
+            if key not in OBSERVATION_KEYS or key in env_kwargs:
+                continue
+            if key in out and out[key] != value:
+                raise fail(
+                    command,
+                    f"policies {origin[key]} and {s.label} were trained with {key}={out[key]} and {value}: "
+                    f"evaluate them apart, or set {key} in --env-kwargs",
+                )
+            out[key], origin[key] = value, s.label
+    return out
 
 
 def make_env(command: str, env_id: str, env_kwargs: dict[str, Any], env_kwargs_text: str):
@@ -168,8 +195,8 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, flag)
         if value and value != "-" and not Path(value).resolve().parent.is_dir():
             raise fail(cmd, f"--{flag} {value!r}: folder {str(Path(value).parent)!r} does not exist")
-    env_kwargs = parse_env_kwargs(cmd, args.env_kwargs)
     specs = parse_controllers(cmd, args.controller, args.policy)
+    env_kwargs = with_policy_observation(cmd, parse_env_kwargs(cmd, args.env_kwargs), specs)
     env = make_env(cmd, args.env, env_kwargs, args.env_kwargs)
     build_controllers(cmd, specs, env)
     config = env.unwrapped.config
