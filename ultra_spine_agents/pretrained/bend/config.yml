@@ -1,7 +1,7 @@
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
-  n_timesteps: 2000000
+  n_timesteps: 6000000
   n_envs: 32
   normalize: true
   vec_env: native
@@ -9,6 +9,8 @@ UltraSpine/Bend-v0:
   env_kwargs:
     randomization:
       gear_ratio_error: 0.15
+    reward:
+      precision: 3.0
   policy_kwargs:
     net_arch:
     - 256
@@ -33,6 +35,6 @@ UltraSpine/Bend-v0:
   max_offset: 0.3
   lr_schedule: linear
   lr_final: 0.1
-  max_minutes: 10.0
-  seed: 0
+  max_minutes: 60.0
+  seed: 2
   torch_threads: 1
