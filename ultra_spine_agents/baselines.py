@@ -22,7 +22,7 @@ import numpy as np
 
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.observation import ObservationStructure
-from ultra_spine_env.plant import CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
+from ultra_spine_env.plant import CORRECTION_CUTOFF, CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
 from ultra_spine_env.rotations import quat_to_mat
 
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law
@@ -166,7 +166,7 @@ class IKFeedback(_Baseline):
         gain: float = 1.5,
         filter_s: float = 0.3,
         limit: float = 0.5,
-        cutoff: float = 0.15,
+        cutoff: float = CORRECTION_CUTOFF,
         relinearize: float = 0.02,
         position_weight: float = POSITION_WEIGHT,
         sway_damping: float = 0.03,
@@ -276,7 +276,7 @@ class IKAdaptive(_Baseline):
         settle_s: float = 0.06,
         tolerance: float = 0.5,
         max_corrections: int = 8,
-        cutoff: float = 0.15,
+        cutoff: float = CORRECTION_CUTOFF,
         participation: float = 0.6,
         position_weight: float = POSITION_WEIGHT,
         success_orientation: float = 0.02,

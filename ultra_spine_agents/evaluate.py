@@ -12,6 +12,7 @@ peak cable tension; and the episodes that diverged. Nothing is rendered (no disp
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from collections.abc import Sequence
@@ -27,9 +28,10 @@ from ultra_spine_agents.evaluation import (
     write_csv,
 )
 from ultra_spine_env import ENV_IDS
+from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
-from .runs import model_files, portable_policy_path, resolve_policy
+from .runs import RunFolder, model_files, portable_policy_path, resolve_policy
 
 DEFAULT_ENV = "UltraSpine/Bend-v0"
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -85,20 +87,19 @@ def parse_env_kwargs(command: str, text: str) -> dict[str, Any]:
     return value
 
 
-#: Env keys that shape the observation: a policy's run config sets them for the env it is evaluated in.
-OBSERVATION_KEYS = ("observe_scaled_errors", "observe_spindle_correction", "observe_tensions")
+#: Env keys that shape the observation (EnvConfig's `observe_*`): a policy's run config sets them for the
+#: env it is evaluated in.
+OBSERVATION_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig) if f.name.startswith("observe_"))
 
 
 def with_policy_observation(command: str, env_kwargs: dict[str, Any], specs: Sequence[ControllerSpec]) -> dict:
     """`env_kwargs` plus the observation keys (`OBSERVATION_KEYS`) of the policies' run configs that
     --env-kwargs does not set, so a policy trained on an extra observation entry is evaluated on it."""
-    import yaml
-
     out, origin = dict(env_kwargs), {}
     for s in specs:
         if s.kind != "policy" or (config := model_files(s.source).config) is None:
             continue
-        ((_, body),) = yaml.safe_load(config.read_text()).items()
+        _, body = RunFolder(config.parent).read_config()
         for key, value in (body.get("env_kwargs") or {}).items():
             if key not in OBSERVATION_KEYS or key in env_kwargs:
                 continue

@@ -18,10 +18,8 @@ import argparse
 import json
 from pathlib import Path
 
-import yaml
-
 from ultra_spine_agents.cli import main as cli_main
-from ultra_spine_agents.runs import PRETRAINED_DIR, shipped_policies
+from ultra_spine_agents.runs import PRETRAINED_DIR, RunFolder, shipped_policies
 
 SET_POINT_BASELINES = "ik_open_loop,ik_feedback,ik_adaptive"
 TRACKING_BASELINES = "ik_open_loop,ik_feedback"
@@ -36,8 +34,7 @@ def evaluation_args(
 ) -> tuple[str, str, list[str]]:
     """(env id, report stem, `ultra-spine evaluate` arguments) of the shipped policy `name`; `profile`
     replaces a tracking policy's reference profile (`track.profile`), the stem then ends in it."""
-    folder = PRETRAINED_DIR / name
-    ((env_id, body),) = yaml.safe_load((folder / "config.yml").read_text()).items()
+    env_id, body = RunFolder(PRETRAINED_DIR / name).read_config()
     kwargs = {k: v for k, v in body.get("env_kwargs", {}).items() if k != "reward"}
     baselines = TRACKING_BASELINES if "Track" in env_id else SET_POINT_BASELINES
     stem = f"pretrained_{name}"
@@ -54,7 +51,7 @@ def evaluation_args(
 def report_jobs(name: str) -> list[str | None]:
     """The reference profiles to evaluate `name` on: its own (None), and for a tracking policy
     `TRACKING_PROFILES`."""
-    ((env_id, _),) = yaml.safe_load((PRETRAINED_DIR / name / "config.yml").read_text()).items()
+    env_id, _ = RunFolder(PRETRAINED_DIR / name).read_config()
     return [None, *TRACKING_PROFILES] if "Track" in env_id else [None]
 
 

@@ -307,10 +307,12 @@ class UltraSpineEnv(gym.Env):
             per[per[:, 3] < 0.0, 3:7] *= -1.0  # quaternion sign: w >= 0
         out[self._sl_spindles] = plant.phi
         out[self._sl_errors] = errors  # rotation vector, position difference
-        if self._sl_scaled is not None:
-            out[self._sl_scaled] = np.tanh(np.asarray(errors) / self._error_scales)
-        if self._sl_correction is not None:  # the vector env's expression, for the same bits
-            out[self._sl_correction] = (task.correction_map * np.asarray(errors)[None, :]).sum(axis=-1)
+        if self._sl_scaled is not None or self._sl_correction is not None:
+            err = np.asarray(errors)
+            if self._sl_scaled is not None:
+                out[self._sl_scaled] = np.tanh(err / self._error_scales)
+            if self._sl_correction is not None:  # the vector env's expression, for the same bits
+                out[self._sl_correction] = (task.correction_map * err[None, :]).sum(axis=-1)
         if self._sl_tensions is not None:
             out[self._sl_tensions] = tensions
         # Reward terms (ultra_spine_env.tasks.base), then the info.
