@@ -9,6 +9,8 @@ from pathlib import Path
 
 import pytest
 
+import ultra_spine_env
+
 REPO = Path(__file__).resolve().parent.parent
 ENV_IDS = ("UltraSpine/Bend-v0", "UltraSpine/BendTwist-v0")
 
@@ -32,6 +34,7 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
         f = res["env"][env_id]
         assert f["n_substeps"] == round(0.02 / f["timestep_s"]) and f["integrator"] in ("euler", "implicitfast")
         assert f["speedup_over_old_default"]["cpu"] > 0 and f["env_over_physics"]["cpu"] > 0
+        assert f["reset_target_ms"] == 5.0  # the set-point ids'
         for clock in ("cpu", "wall"):
             assert _positive(f["raw_mj_steps_per_s"][clock]) and _positive(f["env_steps_per_s"][clock])
             expected = f["env_steps_per_s"][clock] * f["n_substeps"] / f["raw_mj_steps_per_s"][clock]
@@ -72,9 +75,18 @@ def test_bench_rejects_unknown_sections():
 
 
 def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
+    from ultra_spine_agents.benchmarks.bench_env import reset_target_ms
     from ultra_spine_agents.benchmarks.run_all import summary
 
-    def env_figures(reset_ms: float) -> dict:
+    targets = {env_id: reset_target_ms(env_id) for env_id in ultra_spine_env.ENV_IDS}
+    assert targets == {
+        "UltraSpine/Bend-v0": 5.0,
+        "UltraSpine/BendTwist-v0": 5.0,
+        "UltraSpine/Track-v0": None,
+        "UltraSpine/TrackTwist-v0": None,
+    }
+
+    def env_figures(reset_ms: float, target: float | None) -> dict:
         one = {"cpu": 1.0, "wall": 1.0}
         resets = {kind: {c: {"mean": reset_ms, "p95": reset_ms} for c in ("cpu", "wall")} for kind in ("neutral", "ik")}
         return {
@@ -83,9 +95,11 @@ def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
             "env_over_raw": one,
             "env_over_physics": one,
             "reset_ms": resets,
+            "reset_target_ms": target,
         }
 
-    rows = summary({"env": {"UltraSpine/Bend-v0": env_figures(2.0), "UltraSpine/Track-v0": env_figures(60.0)}})
+    figures = {"UltraSpine/Bend-v0": env_figures(2.0, 5.0), "UltraSpine/Track-v0": env_figures(60.0, None)}
+    rows = summary({"env": figures})
     by_name = {r["figure"]: r for r in rows}
     assert by_name["reset_ms mean [Bend-v0, ik]"]["target"] == "<= 5" and by_name["reset_ms mean [Bend-v0, ik]"]["met"]
     track = by_name["reset_ms mean [Track-v0, ik]"]

@@ -20,6 +20,7 @@ import ultra_spine_env  # noqa: F401
 from ultra_spine_agents.baselines import make_baseline
 from ultra_spine_agents.cli import main
 from ultra_spine_agents.evaluation import run_episode
+from ultra_spine_agents.runs import PRETRAINED_DIR
 from ultra_spine_env.recording import RecordRerun, recover_recording, tension_colors
 
 ENV = "UltraSpine/Bend-v0"
@@ -148,6 +149,16 @@ def test_cli_record_writes_a_verified_recording(tmp_path, capsys):
     assert data["/world/target/vertebra_4"]["step"] == [0]
     blueprints = RrdReader(out).blueprints()
     assert len(blueprints) == 1  # the 3D view beside the plots
+
+
+def test_cli_record_names_a_shipped_policy_by_its_package_path(tmp_path):
+    """The recording's source is the same on every machine: the zip relative to the package."""
+    out = tmp_path / "bend.rrd"
+    argv = ["record", "--policy", "bend", "--env", ENV, "--episodes", "1", "--seed", "5", "--out", str(out)]
+    assert main([*argv, "--no-progress"]) == 0
+    text = read_back(out)["/description:static"]["TextDocument:text"][0][0]
+    assert "- source: `ultra_spine_agents/pretrained/bend/model.zip`" in text
+    assert str(PRETRAINED_DIR) not in text  # not this machine's absolute path
 
 
 def test_cli_record_bad_input(tmp_path, capsys):

@@ -31,7 +31,7 @@ from ultra_spine_env import ENV_IDS
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
-from .runs import RunFolder, model_files, portable_policy_path, resolve_policy
+from .runs import RunFolder, model_files, resolve_policy
 
 DEFAULT_ENV = "UltraSpine/Bend-v0"
 PLOT_SUFFIXES = (".png", ".pdf", ".svg")
@@ -210,7 +210,7 @@ def run(args: argparse.Namespace) -> int:
         evaluations = evaluate_many(
             specs, args.env, args.episodes, args.seed, env_kwargs, bar.update, workers=args.workers
         )
-    sources = {s.label: portable_policy_path(s.source) if s.kind == "policy" else s.source for s in specs}
+    sources = {s.label: s.reported_source for s in specs}
     report = evaluation_report(evaluations, args.env, args.seed, env_kwargs, sources)
     report["success_thresholds"] = {
         "orientation_rad": config.success_orientation,

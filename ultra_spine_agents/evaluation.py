@@ -22,7 +22,7 @@ import ultra_spine_env  # noqa: F401  (registers the ids)
 from ultra_spine_env.errors import CheckpointError
 
 from .oracle import Oracle, episode_oracle
-from .runs import model_files
+from .runs import model_files, portable_policy_path
 
 #: Seeds of held-out evaluation episodes start here (training uses small seeds).
 EVAL_SEED = 1_000_000
@@ -296,6 +296,12 @@ class ControllerSpec:
             raise ValueError(f"ControllerSpec kind must be 'baseline' or 'policy', got {self.kind!r}")
         if not self.label:
             object.__setattr__(self, "label", self.source if self.kind == "baseline" else policy_label(self.source))
+
+    @property
+    def reported_source(self) -> str:
+        """The source as reports and recordings record it: a baseline's name, a shipped policy's zip
+        relative to the package (`portable_policy_path`), any other policy's path as given."""
+        return portable_policy_path(self.source) if self.kind == "policy" else self.source
 
     def build(self, env: gym.Env):
         """The controller for `env` (a baseline for its config, or the loaded policy).

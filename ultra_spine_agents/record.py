@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
         "env_id": args.env,
         "env_kwargs": args.env_kwargs,
         "controller": spec.label,
-        "source": spec.source,
+        "source": spec.reported_source,
         "seed": args.seed,
         "episodes": args.episodes,
     }

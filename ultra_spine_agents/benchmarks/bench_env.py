@@ -40,6 +40,15 @@ BLOCK = 25  # env steps per timed block (about 20 ms)
 
 #: The simulation of the first releases: implicitfast at 1 ms (20 timesteps per 20 ms control period).
 OLD_DEFAULT = {"integrator": "implicitfast", "timestep": 0.001}
+#: [ms] the mean reset a set-point id must stay under (a tracking id's reset also solves its reference's knots).
+RESET_TARGET_MS = 5.0
+
+
+def reset_target_ms(env_id: str) -> float | None:
+    """The reset target [ms] of a registered id: `RESET_TARGET_MS` for the set-point tasks, None for tracking."""
+    from ultra_spine_env.env_config import load_env_config
+
+    return None if load_env_config(ultra_spine_env.ENV_IDS[env_id]).task.startswith("track") else RESET_TARGET_MS
 
 
 def _env_and_raw(env_id: str, seed: int = 0, spine: str | None = None):
@@ -173,6 +182,7 @@ def run(seconds: float = 2.0, env_ids: tuple[str, ...] | None = None, cpu: int |
         for env_id in env_ids:
             figures = bench_steps(env_id, seconds, str(old_spine))
             figures["reset_ms"] = bench_resets(env_id, seconds)
+            figures["reset_target_ms"] = reset_target_ms(env_id)
             figures["cpu_pinned"] = used
             out[env_id] = figures
     return out

@@ -135,11 +135,11 @@ def summary(results: dict) -> list[dict]:
             row(f"speedup_over_old_default [{short}]", up["cpu"], up["wall"], ">= 3", up["cpu"] >= 3)
         for kind in ("neutral", "ik"):
             r = f["reset_ms"][kind]
-            if short.startswith("Track"):  # the target is the set-point ids'; a tracking reset also solves its knots
-                row(f"reset_ms mean [{short}, {kind}]", r["cpu"]["mean"], r["wall"]["mean"])
+            mean, target = r["cpu"]["mean"], f.get("reset_target_ms")  # None: a tracking id's
+            if target is None:
+                row(f"reset_ms mean [{short}, {kind}]", mean, r["wall"]["mean"])
             else:
-                mean = r["cpu"]["mean"]
-                row(f"reset_ms mean [{short}, {kind}]", mean, r["wall"]["mean"], "<= 5", mean <= 5)
+                row(f"reset_ms mean [{short}, {kind}]", mean, r["wall"]["mean"], f"<= {target:g}", mean <= target)
             row(f"reset_ms p95 [{short}, {kind}]", r["cpu"]["p95"], r["wall"]["p95"])
     acc = results.get("accuracy", {})
     for cm in ("routed", "segmented"):
