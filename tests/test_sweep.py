@@ -198,3 +198,19 @@ def test_grid_points_and_trial_cpus():
     assert spec.trial_cpus(cfg) == max(cfg.env_threads or 1, cfg.torch_threads)
     again = SweepSpec(**json.loads(spec.to_json()))
     assert again.grid_points() == spec.grid_points()
+
+
+def test_a_trial_runs_all_cpus_settings_on_its_own_share():
+    """`env_threads: 0` and `torch_threads: 0` (all CPUs) become the trial's CPUs, not the machine's."""
+    from ultra_spine_agents.train import TRAIN_CONFIG_DIR
+    from ultra_spine_env.config import load_yaml
+
+    path = TRAIN_CONFIG_DIR / "ppo_bend.yaml"
+    data = load_yaml(path)
+    assert next(iter(data.values()))["env_threads"] == 0 and next(iter(data.values()))["torch_threads"] == 0
+    one = SweepSpec(config=str(path), config_data=data, dimensions=[parse_dimension("hyperparams.gamma=0.99")])
+    cfg = one.train_config(one.grid_points()[0], 0)
+    assert one.trial_cpus(cfg) == 1 and (cfg.env_threads, cfg.torch_threads) == (1, 1)
+    three = SweepSpec(**{**json.loads(one.to_json()), "cpus_per_trial": 3})
+    cfg = three.train_config(three.grid_points()[0], 0)
+    assert (cfg.env_threads, cfg.torch_threads) == (3, 3)

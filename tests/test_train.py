@@ -213,6 +213,44 @@ def test_linear_schedule_reaches_the_optimizer(tmp_path):
     assert model.actor.optimizer.param_groups[0]["lr"] < lr0
 
 
+def test_the_update_takes_torch_threads_and_the_rollouts_one(tmp_path, monkeypatch):
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    from ultra_spine_agents.train import build_model, update_threads
+
+    seen = {"update": [], "rollout": []}
+    ppo_train = PPO.train
+
+    def spy(self):
+        seen["update"].append(torch.get_num_threads())
+        ppo_train(self)
+
+    class Rollout(BaseCallback):
+        def _on_step(self) -> bool:
+            seen["rollout"].append(torch.get_num_threads())
+            return True
+
+    monkeypatch.setattr(PPO, "train", spy)
+    before = torch.get_num_threads()
+    fast = [("policy_kwargs.net_arch", [16, 16]), ("n_envs", 2), ("hyperparams.n_steps", 32)]
+    fast += [("hyperparams.batch_size", 32), ("hyperparams.n_epochs", 1), ("torch_threads", 2)]
+    cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", fast)
+    model, venv = build_model(cfg, seed=0)
+    try:
+        assert isinstance(model, PPO)
+        model.learn(128, callback=Rollout())
+        model.save(tmp_path / "model.zip")
+    finally:
+        venv.close()
+        torch.set_num_threads(before)
+    assert seen["update"] == [2, 2] and set(seen["rollout"]) == {1}
+    assert type(PPO.load(tmp_path / "model.zip")) is PPO  # the saved model is a plain PPO
+    all_cpus = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("torch_threads", 0)])
+    assert update_threads(all_cpus) == len(os.sched_getaffinity(0))
+
+
 def test_curves_of_two_runs(tmp_path):
     from ultra_spine_agents.curves import first_reach
     from ultra_spine_agents.curves import main as curves_main

@@ -225,18 +225,21 @@ class SweepSpec:
 
         overrides = [tuple(kv) for kv in self.sets] + list(point)
         cfg = train_config_from_data(self.config_data, overrides, source=self.config, seed=seed)
-        if cfg.env_threads == 0 and cfg.vec_env == "native":  # not "all CPUs": the trial's share of them
-            cfg = train_config_from_data(
-                self.config_data, overrides, source=self.config, seed=seed, env_threads=self.trial_cpus(cfg)
-            )
+        share = {}  # not "all CPUs" (0): the trial's share of them
+        if cfg.env_threads == 0 and cfg.vec_env == "native":
+            share["env_threads"] = self.trial_cpus(cfg)
+        if cfg.torch_threads == 0:
+            share["torch_threads"] = self.trial_cpus(cfg)
+        if share:
+            cfg = train_config_from_data(self.config_data, overrides, source=self.config, seed=seed, **share)
         return cfg
 
     def trial_cpus(self, cfg) -> int:
         """The CPUs one trial asks Tune for: --cpus-per-trial, else the larger of the env's threads and
-        torch's (1 when the env's threads are "all")."""
+        torch's (either counts 1 when it is "all", 0)."""
         if self.cpus_per_trial:
             return self.cpus_per_trial
-        return max(cfg.env_threads or 1, cfg.torch_threads)
+        return max(cfg.env_threads or 1, cfg.torch_threads or 1)
 
     def grid_points(self) -> list[list[tuple[str, Any]]]:
         """Every combination of the list dimensions' values (a grid sweep)."""

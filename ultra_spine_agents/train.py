@@ -110,7 +110,13 @@ class TrainConfig:
         default=0.0,
     )
     seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
-    torch_threads: int = spec("torch threads", lo=1, hi=64, default=1)
+    torch_threads: int = spec(
+        "torch threads of the policy update (the gradient steps; 0: the CPUs this process may use); the "
+        "rollouts' forward passes take one, so they do not contend with the env's threads",
+        lo=0,
+        hi=64,
+        default=1,
+    )
 
     def validate(self) -> None:
         if self.env_id not in ultra_spine_env.ENV_IDS:
@@ -170,10 +176,40 @@ class TrainConfig:
         return {env_id: body}
 
 
-def _algo_class(algo: str):
+def _algo_class(algo: str, update_threads: int = 1):
+    """The SB3 class of `algo`; with `update_threads` > 1 a subclass whose update (`train`) runs on that
+    many torch threads and gives the rest of the run (rollouts, evaluations) one."""
     from stable_baselines3 import PPO, SAC, TD3
 
-    return {"sac": SAC, "ppo": PPO, "td3": TD3}[algo]
+    base = {"sac": SAC, "ppo": PPO, "td3": TD3}[algo]
+    return base if update_threads <= 1 else _with_update_threads(base, update_threads)
+
+
+_THREADED: dict[tuple[type, int], type] = {}
+
+
+def update_threads(cfg: TrainConfig) -> int:
+    """The torch threads of `cfg`'s update: `torch_threads`, or with 0 the CPUs this process may use."""
+    from ultra_spine_env.vector import usable_cpus
+
+    return cfg.torch_threads or usable_cpus()
+
+
+def _with_update_threads(base: type, threads: int) -> type:
+    key = (base, threads)
+    if key not in _THREADED:
+        import torch
+
+        def train(self, *args: Any, **kwargs: Any) -> None:
+            before = torch.get_num_threads()
+            torch.set_num_threads(threads)
+            try:
+                base.train(self, *args, **kwargs)
+            finally:
+                torch.set_num_threads(before)
+
+        _THREADED[key] = type(base.__name__, (base,), {"train": train, "__module__": __name__})
+    return _THREADED[key]
 
 
 def _set_dotted(data: dict, dotted: str, value: Any, source: str) -> None:
@@ -328,7 +364,7 @@ def build_model(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = 
     from stable_baselines3.common.noise import NormalActionNoise
     from stable_baselines3.common.vec_env import VecNormalize
 
-    torch.set_num_threads(cfg.torch_threads)
+    torch.set_num_threads(1)  # rollouts and evaluations; the update takes cfg.torch_threads
     n_envs = n_envs or cfg.n_envs
     seed = cfg.seed if seed is None else seed
     venv = make_vec_env(cfg, n_envs, seed, None if run is None else run.monitor_dir)
@@ -342,7 +378,7 @@ def build_model(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = 
         n = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n), cfg.action_noise_std * np.ones(n))
     policy_kwargs = dict(cfg.policy_kwargs)
-    model = _algo_class(cfg.algo)(
+    model = _algo_class(cfg.algo, update_threads(cfg))(
         cfg.policy,
         venv,
         seed=seed,
@@ -384,7 +420,8 @@ def load_checkpoint(cfg: TrainConfig, run_dir: str | Path, n_envs: int):
                 if not vecnorm.is_file():
                     raise CheckpointError(f"normalisation stats {vecnorm.name} are missing")
                 venv = VecNormalize.load(str(vecnorm), venv)
-            model = _algo_class(cfg.algo).load(path, env=venv, device="cpu", tensorboard_log=str(run.tb_dir))
+            algo_class = _algo_class(cfg.algo, update_threads(cfg))
+            model = algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run.tb_dir))
             if replay.is_file() and hasattr(model, "load_replay_buffer"):
                 model.load_replay_buffer(replay)
             if problems:

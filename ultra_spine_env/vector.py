@@ -54,6 +54,11 @@ INFO_KEYS = (
 )
 
 
+def usable_cpus() -> int:
+    """The CPUs this process may run on (its affinity; `os.cpu_count()` where there is none)."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
 class UltraSpineVectorEnv(VectorEnv):
     """N spines of one env config, stepped together (module docstring).
 
@@ -91,8 +96,7 @@ class UltraSpineVectorEnv(VectorEnv):
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = N = num_envs
         self.max_episode_steps = max_episode_steps
-        cpus = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
-        self.threads = max(1, min(N, threads if threads is not None else cpus))
+        self.threads = max(1, min(N, threads if threads is not None else usable_cpus()))
         from .env import design_of
 
         self.design: SpineDesign = design_of(c)

@@ -1,6 +1,6 @@
 # PPO from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
-# (drawn anew each episode): the policy must compensate. The env on all CPUs, one torch thread (PPO's
-# update gains nothing from a second); a sweep trial steps its env on its own CPUs (one by default).
+# (drawn anew each episode): the policy must compensate. The env steps on all CPUs and so does PPO's
+# update (the two take turns); a sweep trial takes its own CPUs (one by default).
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
@@ -8,7 +8,7 @@ UltraSpine/Bend-v0:
   n_envs: 32
   vec_env: native
   env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
-  torch_threads: 1
+  torch_threads: 0          # the update on all CPUs too (rollouts take one); a sweep trial: its own
   normalize: true           # VecNormalize on observations, saved with the model
   env_kwargs:
     randomization:

@@ -8,7 +8,7 @@ UltraSpine/Bend-v0:
   n_envs: 16
   vec_env: native
   env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
-  torch_threads: 1
+  torch_threads: 0          # the update on all CPUs too (rollouts take one); a sweep trial: its own
   normalize: true
   action_mode: feedback_offset
   max_offset: 0.1           # [rad]: small (docs/training.md, residuals)

@@ -9,7 +9,7 @@ UltraSpine/Track-v0:
   n_envs: 32
   vec_env: native
   env_threads: 0            # all CPUs (a sweep trial: its own CPUs)
-  torch_threads: 1
+  torch_threads: 0          # the update on all CPUs too (rollouts take one); a sweep trial: its own
   normalize: true
   action_mode: offset
   max_offset: 0.15          # [rad]

@@ -20,22 +20,19 @@ Run: ultra-spine bench --only vec [--seconds S] [--json FILE] [--plot FILE.png]
 
 from __future__ import annotations
 
-import os
 from concurrent.futures import ThreadPoolExecutor
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
+from ultra_spine_env.vector import usable_cpus
+
 from ._common import interleave, script_main
 
 SIZES = (1, 2, 4, 8, 16, 32, 64)
 BLOCK_ENV_STEPS = 256  # env steps per timed block, whatever N
 HEADLINE_N = 32
-
-
-def _cpus() -> int:
-    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
 def _make(env_id: str):
@@ -95,7 +92,7 @@ def run(
     import ultra_spine_env
     from ultra_spine_env.vector import UltraSpineVectorEnv
 
-    cores = _cpus()
+    cores = usable_cpus()
     threads = tuple(threads or range(1, cores + 1))
     config = ultra_spine_env.ENV_IDS[env_id]
     single = gym.make(env_id)
