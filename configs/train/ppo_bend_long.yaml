@@ -1,7 +1,8 @@
 # ppo_bend, longer and with the precision reward term: 6 M steps (the learning rate's schedule) in a
 # 60-minute box, and reward.precision 3 (exp of minus the tip errors in threshold units: a gradient within
-# the thresholds). The shipped `bend` is seed 2, trained three runs at once (1 env thread each; 4.66 M steps
-# in the box); alone on this 2-core machine (about 2,900 env steps/s, docs/benchmarks.md) 6 M take ~35 min.
+# the thresholds). The shipped `bend` is seed 2, trained three runs at once (1 env and 1 torch thread each;
+# 4.66 M steps in the box). Alone on this 2-core machine `ppo_bend` trains at about 3,600 env steps/s
+# (docs/benchmarks.md), so 6 M would take ~28 min: derived from that figure, not timed as a run.
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy

@@ -1,6 +1,6 @@
 # PPO from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
-# (drawn anew each episode): the policy must compensate. The env on all CPUs, one torch thread (two
-# runs at once on a 2-core machine train at nearly twice the rate of one: give each --set env_threads=1).
+# (drawn anew each episode): the policy must compensate. The env and PPO's update on all CPUs (two runs at
+# once on a 2-core machine: give each --set env_threads=1 --set torch_threads=1).
 UltraSpine/BendTwist-v0:
   algo: ppo
   policy: MlpPolicy
