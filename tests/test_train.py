@@ -6,6 +6,7 @@ import signal
 import subprocess
 import sys
 import time
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -219,6 +220,7 @@ def test_the_update_takes_torch_threads_and_the_rollouts_one(tmp_path, monkeypat
     from stable_baselines3.common.callbacks import BaseCallback
 
     from ultra_spine_agents.train import build_model, update_threads
+    from ultra_spine_env.vector import usable_cpus
 
     seen = {"update": [], "rollout": []}
     ppo_train = PPO.train
@@ -239,16 +241,32 @@ def test_the_update_takes_torch_threads_and_the_rollouts_one(tmp_path, monkeypat
     cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", fast)
     model, venv = build_model(cfg, seed=0)
     try:
-        assert isinstance(model, PPO)
+        assert isinstance(model, PPO) and type(model) is not PPO  # the update-threads subclass
         model.learn(128, callback=Rollout())
         model.save(tmp_path / "model.zip")
     finally:
         venv.close()
         torch.set_num_threads(before)
     assert seen["update"] == [2, 2] and set(seen["rollout"]) == {1}
-    assert type(PPO.load(tmp_path / "model.zip")) is PPO  # the saved model is a plain PPO
+    with zipfile.ZipFile(tmp_path / "model.zip") as z:
+        assert "UpdateOn" not in z.read("data").decode()  # SB3 stores no trace of the subclass
+    assert type(PPO.load(tmp_path / "model.zip")) is PPO
     all_cpus = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("torch_threads", 0)])
-    assert update_threads(all_cpus) == len(os.sched_getaffinity(0))
+    assert update_threads(all_cpus) == usable_cpus() and update_threads(cfg) == 2
+
+
+def test_a_resumed_run_keeps_its_rollouts_on_one_thread(tmp_path):
+    import torch
+
+    from ultra_spine_agents.train import load_checkpoint
+
+    run = tmp_path / "run"
+    assert main(_args(run, 200)) == 0
+    torch.set_num_threads(2)
+    cfg = load_train_config(run / "config.yml")
+    model, venv, _ = load_checkpoint(cfg, run, 1)
+    venv.close()
+    assert torch.get_num_threads() == 1
 
 
 def test_curves_of_two_runs(tmp_path):

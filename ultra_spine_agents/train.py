@@ -208,7 +208,10 @@ def _with_update_threads(base: type, threads: int) -> type:
             finally:
                 torch.set_num_threads(before)
 
-        _THREADED[key] = type(base.__name__, (base,), {"train": train, "__module__": __name__})
+        # SB3's save stores the policy, not this class: a saved model loads as plain `base`. The class is
+        # not importable by name, so pickling a live model (which nothing here does) would fail.
+        name = f"{base.__name__}UpdateOn{threads}Threads"
+        _THREADED[key] = type(name, (base,), {"train": train, "__module__": __name__, "__qualname__": name})
     return _THREADED[key]
 
 
@@ -405,6 +408,7 @@ def load_checkpoint(cfg: TrainConfig, run_dir: str | Path, n_envs: int):
     Raises:
         CheckpointError: no checkpoint, or none of them readable.
     """
+    import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
     run = RunFolder(run_dir)
@@ -420,6 +424,7 @@ def load_checkpoint(cfg: TrainConfig, run_dir: str | Path, n_envs: int):
                 if not vecnorm.is_file():
                     raise CheckpointError(f"normalisation stats {vecnorm.name} are missing")
                 venv = VecNormalize.load(str(vecnorm), venv)
+            torch.set_num_threads(1)  # rollouts and evaluations, as build_model
             algo_class = _algo_class(cfg.algo, update_threads(cfg))
             model = algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run.tb_dir))
             if replay.is_file() and hasattr(model, "load_replay_buffer"):

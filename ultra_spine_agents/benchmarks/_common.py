@@ -18,6 +18,8 @@ from collections.abc import Callable, Iterator
 
 import numpy as np
 
+from ultra_spine_env.vector import usable_cpus
+
 CLOCKS = {"cpu": time.thread_time, "wall": time.perf_counter}
 
 
@@ -113,7 +115,7 @@ def machine() -> dict:
         "cpu_mhz": info.get("cpu_mhz"),
         "virtualized": info.get("virtualized"),
         "nproc": os.cpu_count(),
-        "usable_cpus": len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count(),
+        "usable_cpus": usable_cpus(),
         "platform": platform.platform(),
         "load_average": list(os.getloadavg()) if hasattr(os, "getloadavg") else None,
         "versions": versions,

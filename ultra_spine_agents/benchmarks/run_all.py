@@ -135,7 +135,7 @@ def summary(results: dict) -> list[dict]:
             row(f"speedup_over_old_default [{short}]", up["cpu"], up["wall"], ">= 3", up["cpu"] >= 3)
         for kind in ("neutral", "ik"):
             r = f["reset_ms"][kind]
-            mean, target = r["cpu"]["mean"], f.get("reset_target_ms")  # None: a tracking id's
+            mean, target = r["cpu"]["mean"], f["reset_target_ms"]  # None: a tracking id's
             if target is None:
                 row(f"reset_ms mean [{short}, {kind}]", mean, r["wall"]["mean"])
             else:
