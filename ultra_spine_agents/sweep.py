@@ -225,11 +225,11 @@ class SweepSpec:
 
         overrides = [tuple(kv) for kv in self.sets] + list(point)
         cfg = train_config_from_data(self.config_data, overrides, source=self.config, seed=seed)
-        share = {}  # not "all CPUs" (0): the trial's share of them
+        share, cpus = {}, self.trial_cpus(cfg)  # not "all CPUs" (0): the trial's share of them
         if cfg.env_threads == 0 and cfg.vec_env == "native":
-            share["env_threads"] = self.trial_cpus(cfg)
+            share["env_threads"] = cpus
         if cfg.torch_threads == 0:
-            share["torch_threads"] = self.trial_cpus(cfg)
+            share["torch_threads"] = cpus
         if share:
             cfg = train_config_from_data(self.config_data, overrides, source=self.config, seed=seed, **share)
         return cfg

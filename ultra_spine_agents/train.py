@@ -185,14 +185,14 @@ def _algo_class(algo: str, update_threads: int = 1):
     return base if update_threads <= 1 else _with_update_threads(base, update_threads)
 
 
-_THREADED: dict[tuple[type, int], type] = {}
-
-
 def update_threads(cfg: TrainConfig) -> int:
     """The torch threads of `cfg`'s update: `torch_threads`, or with 0 the CPUs this process may use."""
     from ultra_spine_env.vector import usable_cpus
 
     return cfg.torch_threads or usable_cpus()
+
+
+_THREADED: dict[tuple[type, int], type] = {}
 
 
 def _with_update_threads(base: type, threads: int) -> type:
@@ -411,6 +411,7 @@ def load_checkpoint(cfg: TrainConfig, run_dir: str | Path, n_envs: int):
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
+    torch.set_num_threads(1)  # rollouts and evaluations, as build_model
     run = RunFolder(run_dir)
     found = run.checkpoints()
     if not found:
@@ -424,7 +425,6 @@ def load_checkpoint(cfg: TrainConfig, run_dir: str | Path, n_envs: int):
                 if not vecnorm.is_file():
                     raise CheckpointError(f"normalisation stats {vecnorm.name} are missing")
                 venv = VecNormalize.load(str(vecnorm), venv)
-            torch.set_num_threads(1)  # rollouts and evaluations, as build_model
             algo_class = _algo_class(cfg.algo, update_threads(cfg))
             model = algo_class.load(path, env=venv, device="cpu", tensorboard_log=str(run.tb_dir))
             if replay.is_file() and hasattr(model, "load_replay_buffer"):

@@ -92,6 +92,11 @@ class EnvConfig:
         default=False,
     )
 
+    @property
+    def is_tracking(self) -> bool:
+        """True for the tasks that follow a reference (`track`, `track_twist`), False for set-points."""
+        return self.task.startswith("track")
+
 
 def _merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
     out = dict(base)

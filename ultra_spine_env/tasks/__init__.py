@@ -36,7 +36,7 @@ def make_task_batch(tasks: list[Task]):
 def make_task(design: SpineDesign, config: EnvConfig) -> Task:
     """The task named by `config.task`, on `design`."""
     w = config.workspace
-    if config.task.startswith("track"):
+    if config.is_tracking:
         if config.observe_spindle_correction:
             raise ConfigError(
                 "observe_spindle_correction is for the set-point tasks (bend, bend_twist), not a tracking task",
