@@ -275,3 +275,25 @@ def test_spindle_correction_is_the_least_squares_correction_of_the_tip_error():
 def test_spindle_correction_is_refused_for_tracking_with_the_key_named():
     with pytest.raises(ConfigError, match="observe_spindle_correction"):
         gym.make("UltraSpine/Track-v0", observe_spindle_correction=True)
+
+
+def test_last_action_entry_and_action_rate_term_known_answer():
+    env = gym.make("UltraSpine/Bend-v0", observe_last_action=True, reward={"action_rate": 0.5})
+    s = env.unwrapped.observation_structure
+    obs, info = env.reset(seed=6)
+    np.testing.assert_array_equal(obs[s["last_action"]], 0.0)
+    assert info["reward_action_rate"] == 0.0
+    actions = [[0.4, -0.2, 1.7, 0.0], [0.1, -0.2, 0.5, -0.6], [0.1, -0.2, 0.5, -0.6]]
+    previous = np.zeros(4)
+    for a in actions:
+        obs, _, _, _, info = env.step(np.array(a, np.float32))
+        clipped = np.clip(np.array(a, np.float32).astype(float), -1.0, 1.0)  # 1.7 is applied as 1
+        np.testing.assert_array_equal(obs[s["last_action"]], clipped.astype(np.float32))
+        assert info["reward_action_rate"] == pytest.approx(-0.5 * np.mean((clipped - previous) ** 2), rel=1e-12)
+        previous = clipped
+    assert info["reward_action_rate"] == 0.0  # the same command twice: no change, no cost
+    obs, info = env.reset(seed=7)  # a new episode starts from zeros again
+    np.testing.assert_array_equal(obs[s["last_action"]], 0.0)
+    _, _, _, _, info = env.step(np.full(4, 0.5, np.float32))
+    assert info["reward_action_rate"] == pytest.approx(-0.5 * 0.25, rel=1e-12)
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v0").observation_space.shape[0] + 4

@@ -36,9 +36,12 @@ def _assert_step_equal(single, vector, i):
 
 
 CORRECTION = {"observe_spindle_correction": True}
+LAST_ACTION = {"observe_last_action": True, "reward": {"action_rate": 0.5}}
 EQUIVALENCE_CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
     ("UltraSpine/Bend-v0", CORRECTION),
     ("UltraSpine/BendTwist-v0", CORRECTION),
+    ("UltraSpine/Bend-v0", LAST_ACTION),
+    ("UltraSpine/Track-v0", LAST_ACTION),
 ]
 
 

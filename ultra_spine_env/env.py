@@ -43,13 +43,20 @@ def observation_structure_of(design: SpineDesign, config: EnvConfig, task: Task 
     head, tail = plant_observation_entries(design, config.observe_tensions)
     task = make_task(design, config) if task is None else task
     scaled = [Entry("tip_error_scaled", 6, "-", SCALED_ERRORS)] if config.observe_scaled_errors else []
-    return ObservationStructure(head + task.observation_entries() + scaled + tail)
+    last = [Entry("last_action", design.n_spindles, "-", LAST_ACTION)] if config.observe_last_action else []
+    return ObservationStructure(head + task.observation_entries() + scaled + last + tail)
 
 
 SCALED_ERRORS = (
     "tanh(tip rotation error / success_orientation), tanh(tip position error / success_position): the "
     "errors near the target at a scale an observation normaliser keeps (the raw errors' spread is that of "
     "the whole move)"
+)
+
+
+LAST_ACTION = (
+    "the last step's action, clipped to [-1, 1] (zeros after a reset): the commands a policy gave, so that it "
+    "can tell its own swinging from the spine's"
 )
 
 
@@ -118,6 +125,7 @@ class UltraSpineEnv(gym.Env):
     | `spindle_correction` | 4 | the tip error mapped to spindle angles: the nominal model's truncated | rad |
     | | | least-squares correction at the target (`SpineDesign.tip_correction_map`, what | |
     | | | `ik_feedback` integrates); set-point tasks, with `observe_spindle_correction` | |
+    | `last_action` | 4 | the last step's action (zeros after a reset), with `observe_last_action` | - |
     | `cable_tensions` | n_cables | only with `observe_tensions` | N |
 
     ## Target
@@ -130,7 +138,8 @@ class UltraSpineEnv(gym.Env):
 
     ## Reward
     The sum of the config's `reward` terms, each weight * term (`ultra_spine_env.tasks.base`):
-    `orientation` -e_rot [rad], `position` -e_pos [m], `effort` -mean(a^2), `torque`
+    `orientation` -e_rot [rad], `position` -e_pos [m], `effort` -mean(a^2), `action_rate`
+    -mean((a - a_prev)^2) (a_prev: the last step's action, zeros at an episode's first step), `torque`
     -sum_s max(0, |tau_s| - tau_max) [N m], `success` 1 while successful, `precision`
     exp(-(e_rot / success_orientation + e_pos / success_position)) (unused unless a config weights it).
     Each weighted term is in `info["reward_<term>"]`; they sum exactly to the reward. Success:
@@ -158,6 +167,8 @@ class UltraSpineEnv(gym.Env):
     raw errors alone, normalised by their spread over whole moves, learning from scratch stalled at
     about 12 mrad). Optional `spindle_correction` entry (`observe_spindle_correction`, off by default:
     75 -> 79 entries), for learning the last milliradians on hardware whose gear ratios are off.
+    Optional `last_action` entry (`observe_last_action`, off by default: +4 entries) and `action_rate`
+    reward term (unweighted by default), aimed at policies that hunt about the target instead of resting.
     v0 (package 0.2): first release.
     """
 
@@ -199,6 +210,7 @@ class UltraSpineEnv(gym.Env):
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
+        self._sl_last_action = s["last_action"] if c.observe_last_action else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
         qpos, qvel = self.plant.vertebra_state()
@@ -206,6 +218,7 @@ class UltraSpineEnv(gym.Env):
         views = np.shares_memory(qpos, d.qpos) and np.shares_memory(qvel, d.qvel)
         self._state_views = (qpos, qvel) if views else None
         self._zero_action = [0.0] * n_spindles
+        self._last_action = self._zero_action  # the action of the last step (zeros before an episode's first)
         self._steps = 0
         self._tracking = hasattr(self.task, "set_step")
 
@@ -238,6 +251,7 @@ class UltraSpineEnv(gym.Env):
         super().reset(seed=seed)
         reset_episode(self.plant, self.task, self.np_random, options, self.config.start)
         self._steps = 0
+        self._last_action = self._zero_action
         self._write_target()
         no = [False] * self.plant.n_spindles
         obs, _, info = self._outcome(self._zero_action, no, no)
@@ -313,6 +327,8 @@ class UltraSpineEnv(gym.Env):
                 out[self._sl_scaled] = np.tanh(err / self._error_scales)
             if self._sl_correction is not None:  # the vector env's expression, for the same bits
                 out[self._sl_correction] = (task.correction_map * err[None, :]).sum(axis=-1)
+        if self._sl_last_action is not None:
+            out[self._sl_last_action] = a
         if self._sl_tensions is not None:
             out[self._sl_tensions] = tensions
         # Reward terms (ultra_spine_env.tasks.base), then the info.
@@ -329,7 +345,9 @@ class UltraSpineEnv(gym.Env):
             success=success,
             obs=out,
             error_in_thresholds=e_rot * self._inv_thresholds[0] + e_pos * self._inv_thresholds[1],
+            action_change=sum([(u - v) * (u - v) for u, v in zip(a, self._last_action)]) / len(a),
         )
+        self._last_action = a
         reward, terms = task.reward(q)
         reward = float(reward)
         max_tension = float(tensions.max())

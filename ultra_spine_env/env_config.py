@@ -91,6 +91,9 @@ class EnvConfig:
         "(the correction ik_feedback integrates; set-point tasks only)",
         default=False,
     )
+    observe_last_action: bool = spec(
+        "append the last step's action (the clipped spindle speed commands; zeros after a reset)", default=False
+    )
 
     @property
     def is_tracking(self) -> bool:

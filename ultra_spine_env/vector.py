@@ -143,6 +143,8 @@ class UltraSpineVectorEnv(VectorEnv):
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
+        self._sl_last_action = s["last_action"] if c.observe_last_action else None
+        self._last_action = np.zeros((N, self.n_spindles))  # each env's last action (zeros after a reset)
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
         self._noise = c.randomization.observation_noise
@@ -209,6 +211,7 @@ class UltraSpineVectorEnv(VectorEnv):
             self.motor_torque[i] = plant.motor_torque
             self.G_hw[i] = plant.hardware.G
             self.steps[i] = 0
+            self._last_action[i] = 0.0
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
@@ -324,6 +327,8 @@ class UltraSpineVectorEnv(VectorEnv):
             out[:, self._sl_scaled] = np.tanh(errors / self._error_scales)
         if self._sl_correction is not None:
             out[:, self._sl_correction] = (tb.correction_map[idx] * errors[:, None, :]).sum(axis=-1)
+        if self._sl_last_action is not None:
+            out[:, self._sl_last_action] = a
         if self._sl_tensions is not None:
             out[:, self._sl_tensions] = tensions
         self._obs[idx] = out
@@ -340,7 +345,9 @@ class UltraSpineVectorEnv(VectorEnv):
             success=success,
             obs=out,
             error_in_thresholds=e_rot * self._inv_thresholds[0] + e_pos * self._inv_thresholds[1],
+            action_change=np.sum((a - self._last_action[idx]) ** 2, axis=-1) / a.shape[-1],
         )
+        self._last_action[idx] = a  # a reset's call passes zeros
         reward, terms = self._term_task.reward(q)
         reward = np.broadcast_to(np.asarray(reward, dtype=np.float64), (n,)).copy()
         max_tension = tensions.max(axis=1)

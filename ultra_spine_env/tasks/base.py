@@ -48,6 +48,8 @@ class StepQuantities:
         success: whether both errors are under the success thresholds.
         obs: the observation before noise (float64; `observation_structure` names its slices).
         error_in_thresholds: orientation_error / success_orientation + position_error / success_position.
+        action_change: mean of the squared change of the action since the last step (the action before
+            an episode's first step counts as zeros).
     """
 
     action: Any
@@ -60,6 +62,7 @@ class StepQuantities:
     success: Any
     obs: Any
     error_in_thresholds: Any = 0.0
+    action_change: Any = 0.0
 
 
 RewardTerm = Callable[[StepQuantities], Any]
@@ -78,6 +81,12 @@ def position(q: StepQuantities):
 def effort(q: StepQuantities):
     """Minus the mean squared action."""
     return -q.effort
+
+
+def action_rate(q: StepQuantities):
+    """Minus the mean squared change of the action since the last step: a cost on commands that swing from
+    step to step (hunting about the target) rather than on commands as such (`effort`)."""
+    return -q.action_change
 
 
 def torque(q: StepQuantities):
@@ -152,6 +161,7 @@ Task.reward_terms = {
     "orientation": orientation,
     "position": position,
     "effort": effort,
+    "action_rate": action_rate,
     "torque": torque,
     "success": success,
     "precision": precision,
