@@ -297,3 +297,7 @@ def test_last_action_entry_and_action_rate_term_known_answer():
     _, _, _, _, info = env.step(np.full(4, 0.5, np.float32))
     assert info["reward_action_rate"] == pytest.approx(-0.5 * 0.25, rel=1e-12)
     assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v0").observation_space.shape[0] + 4
+
+
+def test_is_tracking_id_follows_the_env_config():
+    assert [ultra_spine_env.is_tracking_id(i) for i in IDS] == ["Track" in i for i in IDS]

@@ -27,7 +27,7 @@ from ultra_spine_agents.evaluation import (
     plot_errors,
     write_csv,
 )
-from ultra_spine_env import ENV_IDS
+from ultra_spine_env import ENV_IDS, is_tracking_id
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
@@ -272,7 +272,7 @@ def format_tracking_table(report: dict[str, Any]) -> str:
 def format_table(report: dict[str, Any]) -> str:
     """A Markdown table of the report's summaries (the oracle first): errors in mrad and mm, times in s; for
     a tracking task `format_tracking_table`."""
-    if "Track" in report["env_id"]:
+    if is_tracking_id(report["env_id"]):
         return format_tracking_table(report)
 
     def f(x: float | None, scale: float = 1.0, digits: int = 1) -> str:

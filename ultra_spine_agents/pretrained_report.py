@@ -20,6 +20,7 @@ from pathlib import Path
 
 from ultra_spine_agents.cli import main as cli_main
 from ultra_spine_agents.runs import PRETRAINED_DIR, RunFolder, shipped_policies
+from ultra_spine_env import is_tracking_id
 
 SET_POINT_BASELINES = "ik_open_loop,ik_feedback,ik_adaptive"
 TRACKING_BASELINES = "ik_open_loop,ik_feedback"
@@ -36,7 +37,7 @@ def evaluation_args(
     replaces a tracking policy's reference profile (`track.profile`), the stem then ends in it."""
     env_id, body = RunFolder(PRETRAINED_DIR / name).read_config()
     kwargs = {k: v for k, v in body.get("env_kwargs", {}).items() if k != "reward"}
-    baselines = TRACKING_BASELINES if "Track" in env_id else SET_POINT_BASELINES
+    baselines = TRACKING_BASELINES if is_tracking_id(env_id) else SET_POINT_BASELINES
     stem = f"pretrained_{name}"
     if profile is not None:
         kwargs["track"] = {**kwargs.get("track", {}), "profile": profile}
@@ -52,7 +53,7 @@ def report_jobs(name: str) -> list[str | None]:
     """The reference profiles to evaluate `name` on: its own (None), and for a tracking policy
     `TRACKING_PROFILES`."""
     env_id, _ = RunFolder(PRETRAINED_DIR / name).read_config()
-    return [None, *TRACKING_PROFILES] if "Track" in env_id else [None]
+    return [None, *TRACKING_PROFILES] if is_tracking_id(env_id) else [None]
 
 
 def main(argv: list[str] | None = None) -> int:

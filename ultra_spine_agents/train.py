@@ -485,7 +485,7 @@ def final_evaluation(cfg: TrainConfig, run_dir: str | Path, episodes: int) -> di
 
 def print_table(evaluation: dict) -> None:
     """Success rate and final errors per controller (and the RMS errors along the run of a tracking task)."""
-    tracking = "Track" in evaluation["env_id"]
+    tracking = ultra_spine_env.is_tracking_id(evaluation["env_id"])
     extra = f"{'RMS rot [mrad]':>16}{'RMS pos [mm]':>14}" if tracking else ""
     head = f"{'controller':<14}{'success':>9}{'rot mean [rad]':>16}{'rot p95':>10}{'pos mean [mm]':>15}{'pos p95':>10}"
     print(head + extra)

@@ -18,6 +18,7 @@ __all__ = [
     "UltraSpineError",
     "load_spine_config",
     "ENV_IDS",
+    "is_tracking_id",
 ]
 
 #: Registered ids and their env configs (configs/env/<name>.yaml).
@@ -39,3 +40,12 @@ for _id, _config in ENV_IDS.items():
             kwargs={"config": _config},
             max_episode_steps=MAX_EPISODE_STEPS,
         )
+
+
+def is_tracking_id(env_id: str) -> bool:
+    """True when the registered `env_id`'s env config follows a reference (`EnvConfig.is_tracking`)."""
+    from gymnasium import spec
+
+    from .env_config import load_env_config
+
+    return load_env_config(spec(env_id).kwargs.get("config", "bend")).is_tracking

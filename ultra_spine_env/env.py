@@ -220,7 +220,7 @@ class UltraSpineEnv(gym.Env):
         self._zero_action = [0.0] * n_spindles
         self._last_action = self._zero_action  # the action of the last step (zeros before an episode's first)
         self._steps = 0
-        self._tracking = hasattr(self.task, "set_step")
+        self._tracking = c.is_tracking
 
     # --- compatibility accessors ---
     @property

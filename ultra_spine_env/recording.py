@@ -180,7 +180,7 @@ class SpineDrawing:
         self._cable_nodes = np.array([4 * v + j for c in self.cables for v, j in c.path])
         self._cable_offsets = pa.array(np.cumsum([0] + [len(c.path) for c in self.cables]), type=pa.int32())
         self.spindle_names = u.design.layout.spindle_names
-        self._tracking = hasattr(u.task, "set_step")
+        self._tracking = u.config.is_tracking
         self.reward_terms = u.task.term_names
         self.local_nodes = vertebra_nodes(u.design.spine_cfg.edge_length)
 
