@@ -109,16 +109,10 @@ def test_a_killed_trial_resumes_from_its_checkpoint(tmp_path):
     assert row["status"] == ["finished"]
 
 
-def test_ctrl_c_keeps_the_runs_and_resume_completes_the_sweep(tmp_path):
+def test_ctrl_c_keeps_the_runs_and_resume_completes_the_sweep(tmp_path, interruptible_popen):
     out = tmp_path / "sweep"
     args = ["sac_bend", "--num-cpus", "2", "--seeds", "0-1", "--out", str(out), *_sets(1200, 400)]
-    proc = subprocess.Popen(
-        _command(*args),
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),  # as in test_train: not inherited ignored
-    )
+    proc = interruptible_popen(_command(*args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _wait_for(lambda: _checkpointed_trial(out) is not None, proc)
     proc.send_signal(signal.SIGINT)
     log, _ = proc.communicate(timeout=200)

@@ -122,18 +122,10 @@ def test_truncated_newest_checkpoint_falls_back_to_the_previous(tmp_path):
     assert steps == found[-2][0]
 
 
-def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path):
+def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path, interruptible_popen):
     run = tmp_path / "run"
     cmd = [sys.executable, str(REPO / "train.py"), *_args(run, 100000)]
-    # SIGINT at its default in the child: a suite started in the background (`cmd &` in a script) ignores
-    # SIGINT, its children inherit that, and Python then raises no KeyboardInterrupt.
-    proc = subprocess.Popen(
-        cmd,
-        cwd=REPO,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.STDOUT,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
+    proc = interruptible_popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     deadline = time.time() + 120
     while time.time() < deadline and len(checkpoints(run)) < 2:
         time.sleep(0.5)
