@@ -65,3 +65,21 @@ def test_feedback_jacobian_matches_finite_differences_of_forward_statics():
     R, p = design.equilibrium(phi0 + dphi, init=(R0, p0))
     moved = np.concatenate([log_map(R[-1] @ R0[-1].T), ctrl.position_weight * (p[-1] - p0[-1])])
     np.testing.assert_allclose(P @ moved, dphi, atol=2e-4)  # J+ undoes J for a small move
+
+
+@pytest.mark.parametrize("name", ["ik_open_loop", "ik_feedback", "ik_adaptive"])
+def test_baselines_invert_a_cubic_action_curve(name):
+    """On an env whose speed is the action's cube, a baseline commands the cube roots of its speeds, so its
+    spindles move as on the linear env, up to the float32 action's rounding (without the inversion a
+    half-speed command would turn them at an eighth)."""
+    kwargs = {"randomization": {"gear_ratio_error": 0.15}}
+    envs = [gym.make("UltraSpine/Bend-v0", action_curve=curve, **kwargs) for curve in ("linear", "cubic")]
+    controllers = [make_baseline(name, env) for env in envs]
+    assert [c.action_curve for c in controllers] == ["linear", "cubic"]
+    obs = [env.reset(seed=21)[0] for env in envs]
+    for _ in range(40):  # the approach: speeds between rest and full
+        infos = []
+        for k, (env, controller) in enumerate(zip(envs, controllers)):
+            obs[k], _, _, _, info = env.step(controller.predict(obs[k])[0])
+            infos.append(info)
+        np.testing.assert_allclose(infos[1]["spindle_angles"], infos[0]["spindle_angles"], rtol=0, atol=1e-5)

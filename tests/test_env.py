@@ -301,3 +301,17 @@ def test_last_action_entry_and_action_rate_term_known_answer():
 
 def test_is_tracking_id_follows_the_env_config():
     assert [ultra_spine_env.is_tracking_id(i) for i in IDS] == ["Track" in i for i in IDS]
+
+
+def test_cubic_action_curve_turns_a_spindle_at_the_cube_of_the_action():
+    cubic = gym.make("UltraSpine/Bend-v0", action_curve="cubic")
+    linear = gym.make("UltraSpine/Bend-v0")
+    cubic.reset(seed=8)
+    linear.reset(seed=8)
+    for a in ([0.5, -0.5, 1.0, 0.0], [-1.0, 0.25, 0.5, 0.75]):
+        a = np.array(a, np.float32)
+        _, _, _, _, info_c = cubic.step(a)
+        _, _, _, _, info_l = linear.step(a.astype(float) ** 3)  # 0.5 -> 0.125 of max_speed: exact in binary
+        np.testing.assert_array_equal(info_c["spindle_angles"], info_l["spindle_angles"])
+    with pytest.raises(ConfigError, match="action_curve"):
+        gym.make("UltraSpine/Bend-v0", action_curve="square")

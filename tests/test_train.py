@@ -307,3 +307,10 @@ def test_only_the_newest_replay_buffers_are_kept(tmp_path):
     buffers = sorted((run / "checkpoints").glob("model_replay_buffer_*_steps.pkl"))
     assert 1 <= len(buffers) <= KEEP_REPLAY_BUFFERS + 1  # + the final save's
     assert main(["--resume", str(run), "--total-timesteps", "600"]) == 0
+
+
+def test_an_angle_action_mode_refuses_a_cubic_action_curve():
+    with pytest.raises(ConfigError, match="env_kwargs.action_curve"):
+        load_train_config(TRAIN_CONFIG_DIR / "ppo_bend_feedback.yaml", [("env_kwargs.action_curve", "cubic")])
+    cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("env_kwargs.action_curve", "cubic")])
+    assert cfg.env_kwargs["action_curve"] == "cubic"

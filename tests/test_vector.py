@@ -42,6 +42,7 @@ EQUIVALENCE_CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
     ("UltraSpine/BendTwist-v0", CORRECTION),
     ("UltraSpine/Bend-v0", LAST_ACTION),
     ("UltraSpine/Track-v0", LAST_ACTION),
+    ("UltraSpine/Bend-v0", {"action_curve": "cubic", **LAST_ACTION}),
 ]
 
 

@@ -51,12 +51,18 @@ class _Baseline:
         design: the nominal spine (statics and actuation).
         structure: the observation layout of the env it controls.
         control_dt: the env's control period [s].
+        action_curve: the env's `action_curve` (`linear` or `cubic`), which `_drive` inverts.
     """
 
     name = "baseline"
 
-    def __init__(self, design: SpineDesign, structure: ObservationStructure, control_dt: float):
+    def __init__(
+        self, design: SpineDesign, structure: ObservationStructure, control_dt: float, action_curve: str = "linear"
+    ):
+        if action_curve not in ("linear", "cubic"):
+            raise ValueError(f"action_curve must be 'linear' or 'cubic', got {action_curve!r}")
         self.design = design
+        self.action_curve = action_curve
         self.layout = ObsLayout(structure)
         self.dt = control_dt
         self.max_step = design.max_speed * control_dt  # [rad] per step
@@ -67,6 +73,7 @@ class _Baseline:
     def from_env(cls, env, **kwargs: Any) -> _Baseline:
         """A baseline for `env` (a gym env, possibly wrapped), sharing its nominal design."""
         u = env.unwrapped
+        kwargs.setdefault("action_curve", u.config.action_curve)
         return cls(u.design, u.observation_structure, u.dt, **kwargs)
 
     @classmethod
@@ -77,6 +84,7 @@ class _Baseline:
 
         design = design_of(config)
         dt = substeps(config.control_dt, design.timestep)[1]
+        kwargs.setdefault("action_curve", config.action_curve)
         return cls(design, observation_structure_of(design, config), dt, **kwargs)
 
     def target_angles(self, target: np.ndarray) -> np.ndarray:
@@ -93,8 +101,10 @@ class _Baseline:
         self._state.clear()
 
     def _drive(self, phi_cmd: np.ndarray, phi: np.ndarray) -> np.ndarray:
-        """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates."""
-        return np.clip((phi_cmd - phi) / self.max_step, -1.0, 1.0).astype(np.float32)
+        """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates
+        (through the env's `action_curve`: the cube root of the speed's share for a cubic one)."""
+        share = np.clip((phi_cmd - phi) / self.max_step, -1.0, 1.0)
+        return (np.cbrt(share) if self.action_curve == "cubic" else share).astype(np.float32)
 
     def act(self, obs: np.ndarray, index: int) -> np.ndarray:
         raise NotImplementedError
@@ -170,8 +180,9 @@ class IKFeedback(_Baseline):
         relinearize: float = 0.02,
         position_weight: float = POSITION_WEIGHT,
         sway_damping: float = 0.03,
+        action_curve: str = "linear",
     ):
-        super().__init__(design, structure, control_dt)
+        super().__init__(design, structure, control_dt, action_curve)
         self.sway_damping = sway_damping
         self.position_weight = position_weight
         self.gain = gain
@@ -281,8 +292,9 @@ class IKAdaptive(_Baseline):
         position_weight: float = POSITION_WEIGHT,
         success_orientation: float = 0.02,
         success_position: float = 0.005,
+        action_curve: str = "linear",
     ):
-        super().__init__(design, structure, control_dt)
+        super().__init__(design, structure, control_dt, action_curve)
         self.settle_steps = int(round(settle_s / control_dt))
         self.tolerance = tolerance
         self.max_corrections = max_corrections

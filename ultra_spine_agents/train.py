@@ -302,7 +302,16 @@ def train_config_from_data(
         _set_dotted(body, key, value, str(source))
     body.update({k: v for k, v in fields.items() if v is not None})
     body["env_id"] = env_id
-    return from_mapping(TrainConfig, body, source=source)
+    cfg = from_mapping(TrainConfig, body, source=source)
+    curve = cfg.env_kwargs.get("action_curve", "linear")
+    if cfg.action_mode != "speed" and curve != "linear":
+        raise ConfigError(
+            f"action_mode {cfg.action_mode!r} drives the env's linear speed action; env_kwargs.action_curve is "
+            f"{curve!r} (expected 'linear', or action_mode 'speed')",
+            source=source,
+            key="env_kwargs.action_curve",
+        )
+    return cfg
 
 
 class LinearSchedule:

@@ -103,7 +103,8 @@ class UltraSpineEnv(gym.Env):
     ## Action
     `Box(-1, 1, (n_spindles,), float32)` (4 spindles in both layouts): spindle speed commands, in the
     layout's order (`columns`: column_A..D; `bend_twist`: bend_x, bend_y, twist, tension). Entry a_s
-    turns spindle s at a_s * motor.max_speed [rad/s] for one control period; the angle is then
+    turns spindle s at a_s * motor.max_speed [rad/s] (a_s^3 * max_speed with `action_curve: cubic`)
+    for one control period; the angle is then
     clipped to the spindle's travel (`info["spindle_at_limit"]`). Out-of-range actions are clipped
     to [-1, 1]; NaN or infinite entries, or a wrong shape or dtype, raise `ValueError`.
 
@@ -169,6 +170,8 @@ class UltraSpineEnv(gym.Env):
     75 -> 79 entries), for learning the last milliradians on hardware whose gear ratios are off.
     Optional `last_action` entry (`observe_last_action`, off by default: +4 entries) and `action_rate`
     reward term (unweighted by default), aimed at policies that hunt about the target instead of resting.
+    Optional `action_curve: cubic` (default linear): speed a^3 * max_speed, the same top speed with a
+    command's small errors shrunk near rest (0.1 -> 0.001 of max_speed).
     v0 (package 0.2): first release.
     """
 
@@ -218,6 +221,7 @@ class UltraSpineEnv(gym.Env):
         views = np.shares_memory(qpos, d.qpos) and np.shares_memory(qvel, d.qvel)
         self._state_views = (qpos, qvel) if views else None
         self._zero_action = [0.0] * n_spindles
+        self._cubic = c.action_curve == "cubic"
         self._last_action = self._zero_action  # the action of the last step (zeros before an episode's first)
         self._steps = 0
         self._tracking = c.is_tracking
@@ -272,7 +276,7 @@ class UltraSpineEnv(gym.Env):
 
     def step(self, action: Any):
         a = self._check_action(action)
-        at_limit, stalled = self.plant.step(a)
+        at_limit, stalled = self.plant.step([u * u * u for u in a] if self._cubic else a)
         self._steps += 1
         # The plant's advance ends with MuJoCo's position and velocity checks: a non-finite (or huge)
         # state has raised an instability warning by now (and MuJoCo has reset the data).

@@ -91,6 +91,12 @@ class EnvConfig:
         "(the correction ik_feedback integrates; set-point tasks only)",
         default=False,
     )
+    action_curve: str = spec(
+        "spindle speed of an action entry a: linear (a * max_speed) or cubic (a^3 * max_speed: the same top "
+        "speed, finer near rest)",
+        choices=("linear", "cubic"),
+        default="linear",
+    )
     observe_last_action: bool = spec(
         "append the last step's action (the clipped spindle speed commands; zeros after a reset)", default=False
     )

@@ -144,6 +144,7 @@ class UltraSpineVectorEnv(VectorEnv):
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
+        self._cubic = c.action_curve == "cubic"
         self._last_action = np.zeros((N, self.n_spindles))  # each env's last action (zeros after a reset)
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
@@ -232,7 +233,7 @@ class UltraSpineVectorEnv(VectorEnv):
         N = self.num_envs
         # The drive (as `Motor.speed`) and the spindle angles.
         m = self._motor
-        w = a * m.max_speed
+        w = (a * a * a if self._cubic else a) * m.max_speed  # the single env's (u * u * u) * rate
         tau = self.motor_torque
         against = w * tau > 0.0
         stalled = against & (np.abs(tau) >= m.max_torque)
