@@ -230,3 +230,8 @@ def test_a_policy_trained_on_an_extra_observation_entry_is_evaluated_on_it(tmp_p
     with pytest.raises(SystemExit):
         with_policy_observation("evaluate", base, [ControllerSpec("policy", flagged), ControllerSpec("policy", plain)])
     assert "observe_spindle_correction=True and False" in capsys.readouterr().err
+    cubic = policy_folder("c", {"action_curve": "cubic", "reward": {"precision": 3.0}})
+    assert with_policy_observation("evaluate", base, [ControllerSpec("policy", cubic)]) == {
+        **base,
+        "action_curve": "cubic",
+    }  # a cubic policy acts on a cubic env (and the reward stays the evaluation's)

@@ -87,14 +87,18 @@ def parse_env_kwargs(command: str, text: str) -> dict[str, Any]:
     return value
 
 
-#: Env keys that shape the observation (EnvConfig's `observe_*`): a policy's run config sets them for the
-#: env it is evaluated in.
-OBSERVATION_KEYS = tuple(f.name for f in dataclasses.fields(EnvConfig) if f.name.startswith("observe_"))
+#: Env keys that shape the observation (EnvConfig's `observe_*`) or the action's meaning (`action_curve`): a
+#: policy's run config sets them for the env it is evaluated in.
+OBSERVATION_KEYS = (
+    *(f.name for f in dataclasses.fields(EnvConfig) if f.name.startswith("observe_")),
+    "action_curve",
+)
 
 
 def with_policy_observation(command: str, env_kwargs: dict[str, Any], specs: Sequence[ControllerSpec]) -> dict:
-    """`env_kwargs` plus the observation keys (`OBSERVATION_KEYS`) of the policies' run configs that
-    --env-kwargs does not set, so a policy trained on an extra observation entry is evaluated on it."""
+    """`env_kwargs` plus the observation and action keys (`OBSERVATION_KEYS`) of the policies' run configs
+    that --env-kwargs does not set, so a policy trained on an extra observation entry (or a cubic action
+    curve) is evaluated on it."""
     out, origin = dict(env_kwargs), {}
     for s in specs:
         if s.kind != "policy" or (config := model_files(s.source).config) is None:
