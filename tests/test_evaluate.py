@@ -235,3 +235,24 @@ def test_a_policy_trained_on_an_extra_observation_entry_is_evaluated_on_it(tmp_p
         **base,
         "action_curve": "cubic",
     }  # a cubic policy acts on a cubic env (and the reward stays the evaluation's)
+
+
+def test_a_policy_is_refused_on_an_env_of_another_action_curve(tiny_policy, tmp_path):
+    import shutil
+
+    import ultra_spine_agents.evaluation as evaluation
+    from ultra_spine_agents.evaluation import ControllerSpec, trained_action_curve
+    from ultra_spine_agents.train import TRAIN_CONFIG_DIR
+
+    assert trained_action_curve(tiny_policy) is None  # no run config: nothing to check
+    body = yaml.safe_load((TRAIN_CONFIG_DIR / "ppo_bend.yaml").read_text())[ENV]
+    for curve, kwargs in (("linear", {}), ("cubic", {"action_curve": "cubic"})):
+        folder = tmp_path / curve
+        shutil.copytree(tiny_policy.parent, folder)
+        (folder / "config.yml").write_text(yaml.safe_dump({ENV: {**body, "env_kwargs": kwargs}}))
+        assert trained_action_curve(folder / "model.zip") == curve
+    ControllerSpec("policy", str(tmp_path / "linear" / "model.zip")).build(gym.make(ENV))
+    with pytest.raises(evaluation.CheckpointError, match="action_curve=linear, the env has action_curve=cubic"):
+        ControllerSpec("policy", str(tmp_path / "linear" / "model.zip")).build(gym.make(ENV, action_curve="cubic"))
+    with pytest.raises(evaluation.CheckpointError, match="action_curve=cubic, the env has action_curve=linear"):
+        ControllerSpec("policy", str(tmp_path / "cubic" / "model.zip")).build(gym.make(ENV))

@@ -83,10 +83,11 @@ def test_env_i_is_the_single_env_seeded_seed_plus_i_across_autoresets(env_id, ex
     venv.close()
 
 
-def test_same_step_autoreset_keeps_the_final_observation():
+@pytest.mark.parametrize("extra", [{}, {"action_curve": "cubic", **LAST_ACTION}], ids=["plain", "cubic_last_action"])
+def test_same_step_autoreset_keeps_the_final_observation(extra):
     n, seed = 3, 5
-    venv = UltraSpineVectorEnv(n, "bend", max_episode_steps=EPISODE, autoreset_mode="SameStep", **RANDOM)
-    singles, _ = _singles("UltraSpine/Bend-v0", n, seed)
+    venv = UltraSpineVectorEnv(n, "bend", max_episode_steps=EPISODE, autoreset_mode="SameStep", **RANDOM, **extra)
+    singles, _ = _singles("UltraSpine/Bend-v0", n, seed, **extra)
     venv.reset(seed=seed)
     actions = np.random.default_rng(1).uniform(-1, 1, (EPISODE + 3, n, 4)).astype(np.float32)
     ended = 0

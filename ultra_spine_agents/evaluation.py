@@ -323,8 +323,28 @@ class ControllerSpec:
             raise CheckpointError(
                 f"policy {self.source} observes shape {got}, the env {env.spec.id if env.spec else ''} gives {expected}"
             )
+        trained, curve = trained_action_curve(self.source), env.unwrapped.config.action_curve
+        if trained is not None and trained != curve:
+            raise CheckpointError(
+                f"policy {self.source} was trained with action_curve={trained}, the env has action_curve={curve}: "
+                "its actions would mean other speeds (set action_curve in --env-kwargs, or evaluate it apart)"
+            )
         policy.name = self.label
         return policy
+
+
+def trained_action_curve(source: str | Path) -> str | None:
+    """The env `action_curve` a policy was trained on (its run's config.yml; the id's env config where the run
+    did not set it), None for a model without a run config."""
+    from ultra_spine_agents.runs import RunFolder
+    from ultra_spine_env.env_config import load_env_config
+
+    config = model_files(source).config
+    if config is None:
+        return None
+    env_id, body = RunFolder(config.parent).read_config()
+    curve = (body.get("env_kwargs") or {}).get("action_curve")
+    return curve if curve is not None else load_env_config(ultra_spine_env.ENV_IDS[env_id]).action_curve
 
 
 def policy_label(path: str | Path) -> str:

@@ -139,7 +139,8 @@ class UltraSpineEnv(gym.Env):
 
     ## Reward
     The sum of the config's `reward` terms, each weight * term (`ultra_spine_env.tasks.base`):
-    `orientation` -e_rot [rad], `position` -e_pos [m], `effort` -mean(a^2), `action_rate`
+    `orientation` -e_rot [rad], `position` -e_pos [m], `effort` -mean(a^2) (of the action, not the speed, on
+    a cubic `action_curve`), `action_rate`
     -mean((a - a_prev)^2) (a_prev: the last step's action, zeros at an episode's first step), `torque`
     -sum_s max(0, |tau_s| - tau_max) [N m], `success` 1 while successful, `precision`
     exp(-(e_rot / success_orientation + e_pos / success_position)) (unused unless a config weights it).

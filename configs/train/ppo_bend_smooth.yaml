@@ -3,7 +3,8 @@
 # speed in the last steps) where ik_feedback comes to rest. observe_last_action lets the policy see the
 # command it gave; reward.action_rate 0.5 costs 0.5 per unit of mean squared change from one step to the
 # next (a swing of 0.3 on every spindle: 0.045 per step, against precision's 3 at the target). Studied with
-# three seeds at once (1 env and 1 torch thread each), in a 75-minute box; docs/training.md.
+# three seeds at once (1 env and 1 torch thread each), boxed at 75 min and stopped at 40 on their plateau
+# (docs/training.md).
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
