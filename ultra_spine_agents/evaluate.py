@@ -89,14 +89,14 @@ def parse_env_kwargs(command: str, text: str) -> dict[str, Any]:
 
 #: Env keys that shape the observation (EnvConfig's `observe_*`) or the action's meaning (`action_curve`): a
 #: policy's run config sets them for the env it is evaluated in.
-OBSERVATION_KEYS = (
+POLICY_ENV_KEYS = (
     *(f.name for f in dataclasses.fields(EnvConfig) if f.name.startswith("observe_")),
     "action_curve",
 )
 
 
 def with_policy_observation(command: str, env_kwargs: dict[str, Any], specs: Sequence[ControllerSpec]) -> dict:
-    """`env_kwargs` plus the observation and action keys (`OBSERVATION_KEYS`) of the policies' run configs
+    """`env_kwargs` plus the observation and action keys (`POLICY_ENV_KEYS`) of the policies' run configs
     that --env-kwargs does not set, so a policy trained on an extra observation entry (or a cubic action
     curve) is evaluated on it."""
     out, origin = dict(env_kwargs), {}
@@ -105,7 +105,7 @@ def with_policy_observation(command: str, env_kwargs: dict[str, Any], specs: Seq
             continue
         _, body = RunFolder(config.parent).read_config()
         for key, value in (body.get("env_kwargs") or {}).items():
-            if key not in OBSERVATION_KEYS or key in env_kwargs:
+            if key not in POLICY_ENV_KEYS or key in env_kwargs:
                 continue
             if key in out and out[key] != value:
                 raise fail(

@@ -43,9 +43,7 @@ for _id, _config in ENV_IDS.items():
 
 
 def is_tracking_id(env_id: str) -> bool:
-    """True when the registered `env_id`'s env config follows a reference (`EnvConfig.is_tracking`)."""
-    from gymnasium import spec
-
+    """True when the registered `env_id`'s env config (`ENV_IDS`) follows a reference (`EnvConfig.is_tracking`)."""
     from .env_config import load_env_config
 
-    return load_env_config(spec(env_id).kwargs.get("config", "bend")).is_tracking
+    return load_env_config(ENV_IDS[env_id]).is_tracking

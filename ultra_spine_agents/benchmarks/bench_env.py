@@ -46,9 +46,7 @@ RESET_TARGET_MS = 5.0
 
 def reset_target_ms(env_id: str) -> float | None:
     """The reset target [ms] of a registered id: `RESET_TARGET_MS` for the set-point tasks, None for tracking."""
-    from ultra_spine_env.env_config import load_env_config
-
-    return None if load_env_config(ultra_spine_env.ENV_IDS[env_id]).is_tracking else RESET_TARGET_MS
+    return None if ultra_spine_env.is_tracking_id(env_id) else RESET_TARGET_MS
 
 
 def _env_and_raw(env_id: str, seed: int = 0, spine: str | None = None):
