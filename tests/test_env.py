@@ -301,6 +301,9 @@ def test_last_action_entry_and_action_rate_term_known_answer():
 
 def test_is_tracking_id_follows_the_env_config():
     assert [ultra_spine_env.is_tracking_id(i) for i in IDS] == ["Track" in i for i in IDS]
+    # gym.make's overrides count: a set-point id made to follow a reference is a tracking env, and back
+    assert ultra_spine_env.is_tracking_id("UltraSpine/Bend-v0", {"task": "track"})
+    assert not ultra_spine_env.is_tracking_id("UltraSpine/Track-v0", {"task": "bend"})
 
 
 def test_cubic_action_curve_turns_a_spindle_at_the_cube_of_the_action():

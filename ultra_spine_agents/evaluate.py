@@ -276,7 +276,7 @@ def format_tracking_table(report: dict[str, Any]) -> str:
 def format_table(report: dict[str, Any]) -> str:
     """A Markdown table of the report's summaries (the oracle first): errors in mrad and mm, times in s; for
     a tracking task `format_tracking_table`."""
-    if is_tracking_id(report["env_id"]):
+    if is_tracking_id(report["env_id"], report.get("env_kwargs")):
         return format_tracking_table(report)
 
     def f(x: float | None, scale: float = 1.0, digits: int = 1) -> str:

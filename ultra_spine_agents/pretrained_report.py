@@ -37,7 +37,7 @@ def evaluation_args(
     replaces a tracking policy's reference profile (`track.profile`), the stem then ends in it."""
     env_id, body = RunFolder(PRETRAINED_DIR / name).read_config()
     kwargs = {k: v for k, v in body.get("env_kwargs", {}).items() if k != "reward"}
-    baselines = TRACKING_BASELINES if is_tracking_id(env_id) else SET_POINT_BASELINES
+    baselines = TRACKING_BASELINES if is_tracking_id(env_id, kwargs) else SET_POINT_BASELINES
     stem = f"pretrained_{name}"
     if profile is not None:
         kwargs["track"] = {**kwargs.get("track", {}), "profile": profile}
@@ -52,8 +52,8 @@ def evaluation_args(
 def report_jobs(name: str) -> list[str | None]:
     """The reference profiles to evaluate `name` on: its own (None), and for a tracking policy
     `TRACKING_PROFILES`."""
-    env_id, _ = RunFolder(PRETRAINED_DIR / name).read_config()
-    return [None, *TRACKING_PROFILES] if is_tracking_id(env_id) else [None]
+    env_id, body = RunFolder(PRETRAINED_DIR / name).read_config()
+    return [None, *TRACKING_PROFILES] if is_tracking_id(env_id, body.get("env_kwargs")) else [None]
 
 
 def main(argv: list[str] | None = None) -> int:

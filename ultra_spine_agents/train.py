@@ -167,7 +167,13 @@ class TrainConfig:
             raise ConfigError(
                 f"log_std_init must be a number in [-10, 2], got {log_std!r}", key="policy_kwargs.log_std_init"
             )
-        load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+        env_cfg = load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+        if self.action_mode != "speed" and env_cfg.action_curve != "linear":
+            raise ConfigError(
+                f"action_mode {self.action_mode!r} drives the env's linear speed action; the env's action_curve is "
+                f"{env_cfg.action_curve!r} (expected 'linear', or action_mode 'speed')",
+                key="env_kwargs.action_curve",
+            )
 
     def to_file_dict(self) -> dict:
         """The YAML form: `{env_id: {...}}`."""
@@ -302,16 +308,7 @@ def train_config_from_data(
         _set_dotted(body, key, value, str(source))
     body.update({k: v for k, v in fields.items() if v is not None})
     body["env_id"] = env_id
-    cfg = from_mapping(TrainConfig, body, source=source)
-    curve = cfg.env_kwargs.get("action_curve", "linear")
-    if cfg.action_mode != "speed" and curve != "linear":
-        raise ConfigError(
-            f"action_mode {cfg.action_mode!r} drives the env's linear speed action; env_kwargs.action_curve is "
-            f"{curve!r} (expected 'linear', or action_mode 'speed')",
-            source=source,
-            key="env_kwargs.action_curve",
-        )
-    return cfg
+    return from_mapping(TrainConfig, body, source=source)
 
 
 class LinearSchedule:
@@ -494,7 +491,7 @@ def final_evaluation(cfg: TrainConfig, run_dir: str | Path, episodes: int) -> di
 
 def print_table(evaluation: dict) -> None:
     """Success rate and final errors per controller (and the RMS errors along the run of a tracking task)."""
-    tracking = ultra_spine_env.is_tracking_id(evaluation["env_id"])
+    tracking = ultra_spine_env.is_tracking_id(evaluation["env_id"], evaluation.get("env_kwargs"))
     extra = f"{'RMS rot [mrad]':>16}{'RMS pos [mm]':>14}" if tracking else ""
     head = f"{'controller':<14}{'success':>9}{'rot mean [rad]':>16}{'rot p95':>10}{'pos mean [mm]':>15}{'pos p95':>10}"
     print(head + extra)

@@ -5,6 +5,9 @@ Importing the package registers `UltraSpine/Bend-v0`, `UltraSpine/BendTwist-v0` 
 vector env (`gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")`).
 """
 
+from collections.abc import Mapping
+from typing import Any
+
 from gymnasium.envs.registration import register, registry
 
 from .config import SpineConfig, load_spine_config
@@ -42,8 +45,9 @@ for _id, _config in ENV_IDS.items():
         )
 
 
-def is_tracking_id(env_id: str) -> bool:
-    """True when the registered `env_id`'s env config (`ENV_IDS`) follows a reference (`EnvConfig.is_tracking`)."""
+def is_tracking_id(env_id: str, env_kwargs: Mapping[str, Any] | None = None) -> bool:
+    """True when the registered `env_id`'s env config (`ENV_IDS`), with `env_kwargs` (gym.make's overrides)
+    merged in, follows a reference (`EnvConfig.is_tracking`)."""
     from .env_config import load_env_config
 
-    return load_env_config(ENV_IDS[env_id]).is_tracking
+    return load_env_config(ENV_IDS[env_id], **dict(env_kwargs or {})).is_tracking
