@@ -14,6 +14,7 @@ import gymnasium as gym
 import numpy as np
 import pyarrow as pa
 import pytest
+import rerun as rr
 from rerun.chunk import RrdReader
 
 import ultra_spine_env  # noqa: F401
@@ -21,7 +22,7 @@ from ultra_spine_agents.baselines import make_baseline
 from ultra_spine_agents.cli import main
 from ultra_spine_agents.evaluation import run_episode
 from ultra_spine_agents.runs import PRETRAINED_DIR
-from ultra_spine_env.recording import RecordRerun, recover_recording, tension_colors
+from ultra_spine_env.recording import RecordRerun, SpineDrawing, recover_recording, tension_colors
 
 ENV = "UltraSpine/Bend-v0"
 N_CABLES = 32
@@ -284,3 +285,11 @@ def test_needs_an_ultra_spine_env(tmp_path):
 def test_library_does_not_import_agents():
     code = "import sys, ultra_spine_env.recording; sys.exit(any(m.startswith('ultra_spine_ag') for m in sys.modules))"
     assert subprocess.run([sys.executable, "-c", code], timeout=120).returncode == 0
+
+
+@pytest.mark.parametrize(("curve", "speed"), [("linear", "speed a * max_speed"), ("cubic", "speed a^3 * max_speed")])
+def test_description_says_how_an_action_turns_a_spindle(curve, speed):
+    env = gym.make(ENV, action_curve=curve)
+    text = SpineDrawing(env, rr.RecordingStream("ultra_spine_test")).description()
+    assert speed in text
+    env.close()

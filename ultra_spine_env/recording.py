@@ -25,7 +25,7 @@ it sits around the env, never inside `UltraSpineEnv.step`. `SpineDrawing` does t
 | `plots/tip_error/orientation` | Scalars | tip orientation error [rad] |
 | `plots/tip_error/position` | Scalars | tip position error [m] |
 | `plots/spindle_angles` | Scalars (4 series) | spindle angles [rad], layout order |
-| `plots/actions` | Scalars (4 series) | spindle speed commands [-1, 1] |
+| `plots/actions` | Scalars (4 series) | spindle commands a in [-1, 1] (speed a or a^3 x max_speed) |
 | `plots/motor_torques` | Scalars (4 series) | spindle motor torques [N m] |
 | `plots/cable_tensions` | Scalars (one series per cable) | cable tensions [N], tendon order |
 | `plots/reward_terms` | Scalars | each `reward_<term>` and their sum `reward` |
@@ -236,8 +236,9 @@ class SpineDrawing:
             f"- Cables coloured by tension: blue 0 N, green, yellow, red at {self.tension_scale:g} N and above; "
             "slack grey.",
             "- Timelines: `step` (env steps since the recording started), `sim_time` [s], `episode`.",
-            "- Plots: tip errors [rad, m], spindle angles [rad], actions, motor torques [N m], "
-            "cable tensions [N], reward terms.",
+            "- Plots: tip errors [rad, m], spindle angles [rad], actions (spindle commands in [-1, 1], speed "
+            f"{'a^3' if c.action_curve == 'cubic' else 'a'} * max_speed), motor torques [N m], cable tensions [N], "
+            "reward terms.",
         ]
         return "\n".join(lines)
 
