@@ -19,7 +19,7 @@ import gymnasium as gym
 import numpy as np
 
 import ultra_spine_env  # noqa: F401  (registers the ids)
-from ultra_spine_env.errors import CheckpointError
+from ultra_spine_env.errors import CheckpointError, ConfigError
 
 from .oracle import Oracle, episode_oracle
 from .runs import model_files, portable_policy_path
@@ -114,24 +114,36 @@ class SB3Policy:
 def load_policy(path: str | Path) -> SB3Policy:
     """Load an SB3 policy: a model zip, a run folder, or a shipped policy's name (see `runs.model_files`),
     with its observation normalisation and, for a run trained with another `action_mode`, the
-    controller that turns its actions into the env's (`ultra_spine_agents.wrappers`).
+    controller that turns its actions into the env's (`ultra_spine_agents.wrappers`). A run of an SBX algo
+    (its config.yml's `algo`) loads with SBX.
 
     Raises:
-        CheckpointError: no such policy, or not a readable SB3 model.
+        CheckpointError: no such policy, not a readable SB3 model, or an SBX run without SBX installed.
     """
     from stable_baselines3 import PPO, SAC, TD3
 
+    from ultra_spine_agents.train import SBX_ALGOS, SBX_INSTALL, sbx_class
+
     files = model_files(path)
+    algo = None if files.config is None else _run_algo(files.config)
+    if algo in SBX_ALGOS:
+        try:
+            classes = [sbx_class(SBX_ALGOS[algo])]
+        except ConfigError as err:
+            raise CheckpointError(f"{files.model} was trained with {algo}: {err}") from None
+    else:
+        classes = [SAC, PPO, TD3]
     model = None
     errors = []
-    for cls in (SAC, PPO, TD3):
+    for cls in classes:
         try:
             model = cls.load(files.model, device="cpu")
             break
         except Exception as err:  # noqa: BLE001 - try the next algorithm, report all below
             errors.append(f"{cls.__name__}: {type(err).__name__}: {err}")
     if model is None:
-        raise CheckpointError(f"{files.model} is not a readable SB3 model ({'; '.join(errors)[:500]})")
+        hint = f"; an SBX model loads with SBX: {SBX_INSTALL}" if "sbx" in "; ".join(errors) else ""
+        raise CheckpointError(f"{files.model} is not a readable SB3 model ({'; '.join(errors)[:500]}){hint}")
     obs_rms, clip_obs, eps = None, 10.0, 1e-8
     if files.vecnormalize is not None:
         try:
@@ -143,6 +155,18 @@ def load_policy(path: str | Path) -> SB3Policy:
     policy = SB3Policy(model, obs_rms, clip_obs, eps)
     policy.name = policy_label(files.model)
     return _wrap_action_mode(policy, files.config)
+
+
+def _run_algo(config: Path) -> str | None:
+    """The `algo` of a run's config.yml, None when it has none (the model's class is then found by trying)."""
+    import yaml
+
+    try:
+        data = yaml.safe_load(config.read_text())
+        ((_, body),) = data.items()
+        return body.get("algo")
+    except Exception:  # noqa: BLE001 - an unreadable config is load_train_config's to report
+        return None
 
 
 def _wrap_action_mode(policy, config: Path | None):

@@ -13,6 +13,7 @@ import copy
 import dataclasses
 import inspect
 import math
+import os
 import shlex
 import sys
 import time
@@ -35,7 +36,10 @@ from .runs import RunFolder
 #: The training configs of a checkout of the repository (like rl-baselines3-zoo's hyperparams/).
 TRAIN_CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "train"
 DEFAULT_CONFIG = TRAIN_CONFIG_DIR / "ppo_bend.yaml"
-ALGOS = ("sac", "ppo", "td3")
+ALGOS = ("sac", "ppo", "td3", "sbx_sac")
+#: The algorithms of SBX (SB3's JAX version, the `sbx` extra): theirs by name after the prefix.
+SBX_ALGOS = {"sbx_sac": "SAC"}
+SBX_INSTALL = "pip install 'ultra-spine-env[sbx]'"
 
 #: Ranges of the hyperparameters we check before SB3 sees them: (low, high, low exclusive).
 _HYPER_RANGES = {
@@ -65,7 +69,7 @@ class TrainConfig:
     """One training run, as in a configs/train/*.yaml file (keyed by env id)."""
 
     env_id: str = spec("registered env id")
-    algo: str = spec("algorithm", choices=ALGOS)
+    algo: str = spec("algorithm (sbx_*: SBX's JAX version, with the sbx extra)", choices=ALGOS)
     policy: str = spec("SB3 policy class name", choices=("MlpPolicy",))
     n_timesteps: int = spec("total env steps", lo=1, hi=1e9)
     n_envs: int = spec("parallel envs", lo=1, hi=256)
@@ -112,7 +116,8 @@ class TrainConfig:
     seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
     torch_threads: int = spec(
         "torch threads of the policy update (the gradient steps; 0: the CPUs this process may use); the "
-        "rollouts' forward passes take one, so they do not contend with the env's threads",
+        "rollouts' forward passes take one, so they do not contend with the env's threads; an SBX algo's JAX "
+        "takes 1 (one thread for the whole run) or all",
         lo=0,
         hi=64,
         default=1,
@@ -121,7 +126,13 @@ class TrainConfig:
     def validate(self) -> None:
         if self.env_id not in ultra_spine_env.ENV_IDS:
             raise ConfigError(f"unknown env id {self.env_id!r}; expected one of {list(ultra_spine_env.ENV_IDS)}")
-        allowed = set(inspect.signature(_algo_class(self.algo).__init__).parameters) - {
+        if self.algo in SBX_ALGOS and self.lr_schedule != "constant":
+            raise ConfigError(
+                f"algo {self.algo!r} takes a constant learning rate (SBX builds its optimisers with one), got "
+                f"lr_schedule {self.lr_schedule!r}",
+                key="lr_schedule",
+            )
+        allowed = set(inspect.signature(_algo_class(self.algo, update_threads(self)).__init__).parameters) - {
             "self",
             "policy",
             "env",
@@ -184,11 +195,34 @@ class TrainConfig:
 
 def _algo_class(algo: str, update_threads: int = 1):
     """The SB3 class of `algo`; with `update_threads` > 1 a subclass whose update (`train`) runs on that
-    many torch threads and gives the rest of the run (rollouts, evaluations) one."""
+    many torch threads and gives the rest of the run (rollouts, evaluations) one. An SBX algo's class is
+    SBX's (`sbx_class`).
+
+    Raises:
+        ConfigError: an SBX algo without SBX installed.
+    """
+    if algo in SBX_ALGOS:
+        return sbx_class(SBX_ALGOS[algo], update_threads)
     from stable_baselines3 import PPO, SAC, TD3
 
     base = {"sac": SAC, "ppo": PPO, "td3": TD3}[algo]
     return base if update_threads <= 1 else _with_update_threads(base, update_threads)
+
+
+def sbx_class(name: str, threads: int = 1):
+    """SBX's algorithm `name` (SAC, ...). JAX reads its thread count once, when it starts: with `threads` 1
+    and XLA_FLAGS unset, the process's JAX runs on one thread (as a torch update on one), else on all CPUs.
+
+    Raises:
+        ConfigError: SBX is not installed.
+    """
+    if threads == 1 and "jax" not in sys.modules:
+        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
+    try:
+        import sbx
+    except ImportError as err:
+        raise ConfigError(f"SBX is not installed ({err}); {SBX_INSTALL}", key="algo") from None
+    return getattr(sbx, name)
 
 
 def update_threads(cfg: TrainConfig) -> int:

@@ -1,0 +1,67 @@
+"""SBX (SB3's JAX version, the `sbx` extra): `sbx_sac` trains, checkpoints, resumes, evaluates and repeats
+its seeded runs like SB3's SAC; without SBX the errors say how to install it."""
+
+import sys
+
+import numpy as np
+import pytest
+import sbx
+
+from ultra_spine_agents.evaluation import load_policy
+from ultra_spine_agents.train import TRAIN_CONFIG_DIR, load_train_config, main, sbx_class
+from ultra_spine_env.errors import CheckpointError, ConfigError
+
+SBX_SAC = TRAIN_CONFIG_DIR / "sbx_sac_bend_long.yaml"
+FAST = [
+    "--set", "policy_kwargs.net_arch=[16,16]", "--set", "eval_freq=200", "--set", "eval_episodes=1",
+    "--set", "checkpoint_freq=100", "--set", "n_envs=2", "--set", "final_eval_episodes=0",
+    "--set", "hyperparams.learning_starts=50", "--set", "hyperparams.batch_size=32",
+    "--set", "hyperparams.buffer_size=2000",
+]  # fmt: skip
+
+
+def _train(run, steps: int, seed: int = 0) -> None:
+    assert main(["--config", str(SBX_SAC), "--run-dir", str(run), "--total-timesteps", str(steps),
+                 "--seed", str(seed), *FAST]) == 0  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def sbx_run(tmp_path_factory):
+    run = tmp_path_factory.mktemp("sbx") / "run"
+    _train(run, 200)
+    return run
+
+
+def test_sbx_sac_trains_resumes_and_evaluates(sbx_run):
+    assert main(["--resume", str(sbx_run), "--total-timesteps", "400"]) == 0
+    assert sbx.SAC.load(sbx_run / "model.zip").num_timesteps == 400
+    policy = load_policy(sbx_run)
+    assert isinstance(policy.model, sbx.SAC)
+    obs = np.zeros(policy.obs_rms.mean.shape, np.float32)
+    action, _ = policy.predict(obs)
+    assert action.shape == (4,) and np.all(np.abs(action) <= 1.0)
+    np.testing.assert_array_equal(policy.predict(obs)[0], action)  # deterministic
+
+
+def test_a_seeded_sbx_run_repeats(tmp_path):
+    obs = np.linspace(-1.0, 1.0, 75).astype(np.float32)
+    actions = []
+    for name in ("a", "b"):
+        _train(tmp_path / name, 150, seed=3)
+        actions.append(load_policy(tmp_path / name).predict(obs)[0])
+    np.testing.assert_array_equal(actions[0], actions[1])
+
+
+def test_sbx_algo_takes_a_constant_learning_rate():
+    with pytest.raises(ConfigError, match="lr_schedule"):
+        load_train_config(SBX_SAC, [("lr_schedule", "linear")])
+
+
+def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch):
+    monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
+    with pytest.raises(ConfigError, match=r"ultra-spine-env\[sbx\]"):
+        sbx_class("SAC")
+    with pytest.raises(ConfigError, match=r"key 'algo'.*ultra-spine-env\[sbx\]"):
+        load_train_config(SBX_SAC)
+    with pytest.raises(CheckpointError, match=r"trained with sbx_sac.*ultra-spine-env\[sbx\]"):
+        load_policy(sbx_run)
