@@ -11,7 +11,9 @@ threads). No callbacks: evaluations and checkpoints of a real run come on top.
 
 - train_steps_per_s: env steps per second while training, per vec_env kind;
 - native_over_subproc: the native env's training rate over SubprocVecEnv's;
-- env_steps_per_s, train_over_env: the env alone, and the share of training time spent stepping it.
+- env_steps_per_s, train_over_env: the env alone, and the share of training time spent stepping it;
+- sbx_over_sb3 (SAC, when SBX is installed): SBX's SAC (`algo: sbx_sac`, JAX, the update's threads as
+  SB3's) on the same config, env and vec env, over SB3's, interleaved with it (`train_steps_per_s_by_algo`).
 
 Run: python -m ultra_spine_agents.benchmarks.bench_train [--seconds S] [--json FILE]
 """
@@ -31,6 +33,8 @@ from ._common import interleave, script_main
 CONFIGS = {"sac": TRAIN_CONFIG_DIR / "sac_bend.yaml", "ppo": TRAIN_CONFIG_DIR / "ppo_bend.yaml"}
 #: The kinds each config is compared with (same n_envs).
 COMPARE = {"ppo": ("subproc",), "sac": ()}
+#: The algorithms each config's SB3 algorithm is compared with (same config otherwise), when installed.
+COMPARE_ALGOS = {"sac": ("sbx_sac",)}
 SAC_CHUNK = 500
 
 
@@ -41,6 +45,7 @@ def bench_config(
     seed: int = 0,
     sac_chunk: int = SAC_CHUNK,
     compare: Sequence[str] = (),
+    compare_algos: Sequence[str] = (),
 ) -> dict:
     from stable_baselines3.common.vec_env import VecNormalize
 
@@ -52,6 +57,9 @@ def bench_config(
     for kind in kinds:
         c = load_train_config(path, [*overrides, ("vec_env", kind)])
         models[kind] = build_model(c, seed=seed)
+    algos = [a for a in compare_algos if _installed(a)]
+    for algo in algos:  # keyed by algo: the vec env kinds are the config's own
+        models[algo] = build_model(load_train_config(path, [*overrides, ("algo", algo)]), seed=seed)
     base = make_vec_env(cfg, cfg.n_envs, seed + 1000)
     if cfg.normalize:
         base = VecNormalize(base, norm_obs=True, norm_reward=False, clip_obs=10.0)
@@ -89,6 +97,7 @@ def bench_config(
             venv.close()
         base.close()
     train = {kind: r[f"train_{kind}"]["wall_rate"] for kind in kinds}
+    by_algo = {cfg.algo: train[cfg.vec_env], **{a: r[f"train_{a}"]["wall_rate"] for a in algos}}
     env_rate = r["env"]["wall_rate"]
     out = {
         "config": path.stem,
@@ -105,7 +114,21 @@ def bench_config(
     }
     if "native" in train and "subproc" in train:
         out["native_over_subproc"] = train["native"] / train["subproc"]
+    if algos:
+        out["train_steps_per_s_by_algo"] = by_algo
+        out["sbx_over_sb3"] = by_algo[algos[0]] / by_algo[cfg.algo]
     return out
+
+
+def _installed(algo: str) -> bool:
+    """Whether `algo`'s library imports here (SBX's are an extra)."""
+    from ultra_spine_agents.train import SBX_ALGOS
+
+    if algo not in SBX_ALGOS:
+        return True
+    import importlib.util
+
+    return importlib.util.find_spec("sbx") is not None
 
 
 def run(
@@ -119,7 +142,12 @@ def run(
     overrides = overrides or {}
     return {
         algo: bench_config(
-            Path(path), seconds, overrides.get(algo, ()), sac_chunk=sac_chunk, compare=COMPARE.get(algo, ())
+            Path(path),
+            seconds,
+            overrides.get(algo, ()),
+            sac_chunk=sac_chunk,
+            compare=COMPARE.get(algo, ()),
+            compare_algos=COMPARE_ALGOS.get(algo, ()),
         )
         for algo, path in configs.items()
     }

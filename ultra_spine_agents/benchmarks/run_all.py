@@ -176,6 +176,9 @@ def summary(results: dict) -> list[dict]:
             x = f["native_over_subproc"]
             row(f"train native_over_subproc [{algo}]", None, x, ">= 2", x >= 2)
         row(f"train_over_env [{algo}]", None, f["train_over_env"])
+        if "sbx_over_sb3" in f:
+            x = f["sbx_over_sb3"]
+            row(f"train sbx_over_sb3 [{algo}, same config]", None, x, "> 1 (pays)", x > 1)
     return rows
 
 
