@@ -65,3 +65,21 @@ def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch):
         load_train_config(SBX_SAC)
     with pytest.raises(CheckpointError, match=r"trained with sbx_sac.*ultra-spine-env\[sbx\]"):
         load_policy(sbx_run)
+
+
+def test_subproc_workers_are_spawned_once_jax_runs(tmp_path):
+    """A fork of a process whose JAX runs threads can deadlock: with SBX imported the workers are spawned."""
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    from ultra_spine_agents.train import make_vec_env
+
+    assert "jax" in sys.modules
+    cfg = load_train_config(SBX_SAC, [("vec_env", "subproc"), ("n_envs", 2)])
+    venv = make_vec_env(cfg, 2, seed=0)
+    try:
+        assert isinstance(venv, SubprocVecEnv) and venv.get_attr("spec")[0].id == "UltraSpine/Bend-v0"
+        assert {type(p).__name__ for p in venv.processes} == {"SpawnProcess"}
+        obs = venv.reset()
+        assert obs.shape == (2, 75) and np.all(np.isfinite(obs))
+    finally:
+        venv.close()

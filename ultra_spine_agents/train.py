@@ -13,7 +13,6 @@ import copy
 import dataclasses
 import inspect
 import math
-import os
 import shlex
 import sys
 import time
@@ -116,8 +115,8 @@ class TrainConfig:
     seed: int = spec("random seed", lo=0, hi=2**31 - 1, default=0)
     torch_threads: int = spec(
         "torch threads of the policy update (the gradient steps; 0: the CPUs this process may use); the "
-        "rollouts' forward passes take one, so they do not contend with the env's threads; an SBX algo's JAX "
-        "takes 1 (one thread for the whole run) or all",
+        "rollouts' forward passes take one, so they do not contend with the env's threads (an SBX algo's JAX "
+        "takes every CPU the process may use)",
         lo=0,
         hi=64,
         default=1,
@@ -202,22 +201,20 @@ def _algo_class(algo: str, update_threads: int = 1):
         ConfigError: an SBX algo without SBX installed.
     """
     if algo in SBX_ALGOS:
-        return sbx_class(SBX_ALGOS[algo], update_threads)
+        return sbx_class(SBX_ALGOS[algo])
     from stable_baselines3 import PPO, SAC, TD3
 
     base = {"sac": SAC, "ppo": PPO, "td3": TD3}[algo]
     return base if update_threads <= 1 else _with_update_threads(base, update_threads)
 
 
-def sbx_class(name: str, threads: int = 1):
-    """SBX's algorithm `name` (SAC, ...). JAX reads its thread count once, when it starts: with `threads` 1
-    and XLA_FLAGS unset, the process's JAX runs on one thread (as a torch update on one), else on all CPUs.
+def sbx_class(name: str):
+    """SBX's algorithm `name` (SAC, ...). JAX sizes its thread pool from the CPUs the process may use (its
+    affinity; `torch_threads` does not reach it): `taskset -c 0 python train.py ...` gives it one.
 
     Raises:
         ConfigError: SBX is not installed.
     """
-    if threads == 1 and "jax" not in sys.modules:
-        os.environ.setdefault("XLA_FLAGS", "--xla_cpu_multi_thread_eigen=false intra_op_parallelism_threads=1")
     try:
         import sbx
     except ImportError as err:
@@ -380,7 +377,11 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
         venv.seed(seed)
         return venv
     vec_cls = SubprocVecEnv if (kind == "subproc" and n_envs > 1) else DummyVecEnv
-    kwargs = {"start_method": "fork"} if vec_cls is SubprocVecEnv else None
+    # Forked workers, unless JAX (an SBX algo) already runs threads here: a fork could deadlock on them, so
+    # the workers are spawned, and import the package from the id's module prefix to find its envs.
+    spawn = "jax" in sys.modules
+    kwargs = {"start_method": "spawn" if spawn else "fork"} if vec_cls is SubprocVecEnv else None
+    env_id = f"ultra_spine_env:{cfg.env_id}" if spawn and vec_cls is SubprocVecEnv else cfg.env_id
     wrapper, wrapper_kwargs = None, None
     if cfg.action_mode in ("offset", "feedback_offset"):
         from ultra_spine_agents.wrappers import FeedbackOffsetAction, SpindleOffsetAction
@@ -388,7 +389,7 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
         wrapper = SpindleOffsetAction if cfg.action_mode == "offset" else FeedbackOffsetAction
         wrapper_kwargs = {"max_offset": cfg.max_offset}
     return sb3_make_vec_env(
-        cfg.env_id,
+        env_id,
         n_envs=n_envs,
         seed=seed,
         env_kwargs=dict(cfg.env_kwargs),

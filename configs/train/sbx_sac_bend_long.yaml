@@ -1,6 +1,6 @@
-# sac_bend_long on SBX (SB3's JAX version: `pip install 'ultra-spine-env[sbx]'`), whose update runs about
-# twice as many env steps per minute here (docs/benchmarks.md): the same env, network and hyperparameters, with a
-# constant learning rate (SBX builds its optimisers with one), in a 60-minute box.
+# sac_bend_long on SBX (SB3's JAX version: `pip install 'ultra-spine-env[sbx]'`), whose SAC trains faster on
+# this CPU (docs/benchmarks.md): the same env, network and hyperparameters, with a constant learning rate
+# (SBX builds its optimisers with one), in a 60-minute box. JAX takes every CPU the process may use.
 UltraSpine/Bend-v0:
   algo: sbx_sac
   policy: MlpPolicy
@@ -8,7 +8,7 @@ UltraSpine/Bend-v0:
   n_envs: 16
   vec_env: native
   env_threads: 1
-  torch_threads: 1          # JAX on one thread too
+  torch_threads: 1          # (JAX's threads follow the process's CPU affinity instead)
   normalize: true           # VecNormalize on observations, saved with the model
   env_kwargs:
     randomization:
