@@ -62,10 +62,12 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
         assert t["algo"] == algo and _positive(t["train_steps_per_s"]) and t["timed_steps"] > 0
     assert _positive(res["train"]["ppo"]["native_over_subproc"])
     sac = res["train"]["sac"]  # SBX is in the test extra: its SAC ran beside SB3's
-    assert set(sac["train_steps_per_s_by_algo"]) == {"sac", "sbx_sac"}
-    assert sac["sbx_over_sb3"] == sac["train_steps_per_s_by_algo"]["sbx_sac"] / sac["train_steps_per_s"]
+    rates = sac["train_steps_per_s_by_algo"]
+    assert set(rates) == {"sac", "sac_torch_threads_0", "sbx_sac"} and rates["sac"] == sac["train_steps_per_s"]
+    assert sac["sbx_over_sb3"] == rates["sbx_sac"] / rates["sac_torch_threads_0"]
+    assert sac["sbx_over_sb3_config_threads"] == rates["sbx_sac"] / rates["sac"]
     names = {r["figure"] for r in res["summary"]}
-    assert "train sbx_over_sb3 [sac, same config]" in names
+    assert "train sbx_over_sb3 [sac, update on all CPUs]" in names
     for name in ("env_over_raw [Bend-v0]", "ik_solves_per_s [routed]", "native_over_capacity"):
         assert name in names
     assert all(r["met"] in (True, False) for r in res["summary"] if r["target"])

@@ -12,8 +12,10 @@ threads). No callbacks: evaluations and checkpoints of a real run come on top.
 - train_steps_per_s: env steps per second while training, per vec_env kind;
 - native_over_subproc: the native env's training rate over SubprocVecEnv's;
 - env_steps_per_s, train_over_env: the env alone, and the share of training time spent stepping it;
-- sbx_over_sb3 (SAC, when SBX is installed): SBX's SAC (`algo: sbx_sac`, JAX, the update's threads as
-  SB3's) on the same config, env and vec env, over SB3's, interleaved with it (`train_steps_per_s_by_algo`).
+- sbx_over_sb3 (SAC, when SBX is installed): SBX's SAC (`algo: sbx_sac`) on the same config, env and vec
+  env, over SB3's with its update on every CPU (`torch_threads: 0`), since JAX's update takes every CPU
+  the process may use; interleaved with both SB3 models (`train_steps_per_s_by_algo`; the config's own
+  thread count gives sbx_over_sb3_config_threads).
 
 Run: python -m ultra_spine_agents.benchmarks.bench_train [--seconds S] [--json FILE]
 """
@@ -60,6 +62,9 @@ def bench_config(
     algos = [a for a in compare_algos if _installed(a)]
     for algo in algos:  # keyed by algo: the vec env kinds are the config's own
         models[algo] = build_model(load_train_config(path, [*overrides, ("algo", algo)]), seed=seed)
+    all_cpus = f"{cfg.algo}_torch_threads_0"
+    if algos:  # SB3 on the CPUs JAX takes
+        models[all_cpus] = build_model(load_train_config(path, [*overrides, ("torch_threads", 0)]), seed=seed)
     base = make_vec_env(cfg, cfg.n_envs, seed + 1000)
     if cfg.normalize:
         base = VecNormalize(base, norm_obs=True, norm_reward=False, clip_obs=10.0)
@@ -97,7 +102,8 @@ def bench_config(
             venv.close()
         base.close()
     train = {kind: r[f"train_{kind}"]["wall_rate"] for kind in kinds}
-    by_algo = {cfg.algo: train[cfg.vec_env], **{a: r[f"train_{a}"]["wall_rate"] for a in algos}}
+    extra = [*algos, all_cpus] if algos else []
+    by_algo = {cfg.algo: train[cfg.vec_env], **{a: r[f"train_{a}"]["wall_rate"] for a in extra}}
     env_rate = r["env"]["wall_rate"]
     out = {
         "config": path.stem,
@@ -116,7 +122,8 @@ def bench_config(
         out["native_over_subproc"] = train["native"] / train["subproc"]
     if algos:
         out["train_steps_per_s_by_algo"] = by_algo
-        out["sbx_over_sb3"] = by_algo[algos[0]] / by_algo[cfg.algo]
+        out["sbx_over_sb3"] = by_algo[algos[0]] / by_algo[all_cpus]
+        out["sbx_over_sb3_config_threads"] = by_algo[algos[0]] / by_algo[cfg.algo]
     return out
 
 

@@ -178,7 +178,8 @@ def summary(results: dict) -> list[dict]:
         row(f"train_over_env [{algo}]", None, f["train_over_env"])
         if "sbx_over_sb3" in f:
             x = f["sbx_over_sb3"]
-            row(f"train sbx_over_sb3 [{algo}, same config]", None, x, "> 1 (pays)", x > 1)
+            row(f"train sbx_over_sb3 [{algo}, update on all CPUs]", None, x, "> 1 (pays)", x > 1)
+            row(f"train sbx_over_sb3 [{algo}, SB3 on the config's threads]", None, f["sbx_over_sb3_config_threads"])
     return rows
 
 
