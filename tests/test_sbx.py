@@ -1,6 +1,7 @@
 """SBX (SB3's JAX version, the `sbx` extra): `sbx_sac` trains, checkpoints, resumes, evaluates and repeats
 its seeded runs like SB3's SAC; without SBX the errors say how to install it."""
 
+import subprocess
 import sys
 
 import numpy as np
@@ -68,12 +69,14 @@ def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch):
 
 
 def test_subproc_workers_are_spawned_once_jax_runs(tmp_path):
-    """A fork of a process whose JAX runs threads can deadlock: with SBX imported the workers are spawned."""
+    """A fork of a process whose JAX runs threads can deadlock: once JAX's backend runs, workers are spawned."""
+    import jax.numpy as jnp
     from stable_baselines3.common.vec_env import SubprocVecEnv
 
-    from ultra_spine_agents.train import make_vec_env
+    from ultra_spine_agents.train import jax_threads_running, make_vec_env
 
-    assert "jax" in sys.modules
+    jnp.zeros(1).block_until_ready()
+    assert jax_threads_running()
     cfg = load_train_config(SBX_SAC, [("vec_env", "subproc"), ("n_envs", 2)])
     venv = make_vec_env(cfg, 2, seed=0)
     try:
@@ -83,3 +86,23 @@ def test_subproc_workers_are_spawned_once_jax_runs(tmp_path):
         assert obs.shape == (2, 75) and np.all(np.isfinite(obs))
     finally:
         venv.close()
+
+
+FORK_BEFORE_JAX_RUNS = """
+import jax
+from ultra_spine_agents.train import TRAIN_CONFIG_DIR, jax_threads_running, load_train_config, make_vec_env
+assert not jax_threads_running()
+cfg = load_train_config(TRAIN_CONFIG_DIR / "sbx_sac_bend_long.yaml", [("vec_env", "subproc"), ("n_envs", 2)])
+venv = make_vec_env(cfg, 2, seed=0)
+print(sorted({type(p).__name__ for p in venv.processes}))
+venv.close()
+"""
+
+
+def test_subproc_workers_fork_while_jax_is_only_imported(tmp_path):
+    """Importing JAX starts no threads: workers still fork (spawned ones take seconds each to start)."""
+    script = tmp_path / "fork.py"
+    script.write_text(FORK_BEFORE_JAX_RUNS)
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert proc.stdout.strip().splitlines()[-1] == "['ForkProcess']"

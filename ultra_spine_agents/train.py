@@ -354,6 +354,19 @@ class LinearSchedule:
 
 
 # --- building ---
+def jax_threads_running() -> bool:
+    """Whether JAX has started its backend, and with it its thread pool, in this process (importing JAX
+    starts none; an SBX model's first array does)."""
+    if "jax" not in sys.modules:
+        return False
+    try:
+        from jax._src import xla_bridge
+
+        return bool(xla_bridge.backends_are_initialized())
+    except (ImportError, AttributeError):  # another JAX: assume it runs
+        return True
+
+
 def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | None = None, kind: str | None = None):
     """The vectorised training env, monitored, its envs seeded seed, seed+1, ... at the first reset; `kind`
     (default: the config's `vec_env`) is native, dummy or subproc."""
@@ -377,9 +390,9 @@ def make_vec_env(cfg: TrainConfig, n_envs: int, seed: int, monitor_dir: Path | N
         venv.seed(seed)
         return venv
     vec_cls = SubprocVecEnv if (kind == "subproc" and n_envs > 1) else DummyVecEnv
-    # Forked workers, unless JAX (an SBX algo) already runs threads here: a fork could deadlock on them, so
-    # the workers are spawned, and import the package from the id's module prefix to find its envs.
-    spawn = "jax" in sys.modules
+    # Forked workers, unless JAX (an SBX algo) already runs its threads here: a fork could deadlock on them,
+    # so the workers are spawned (slower to start), and import the package from the id's module prefix.
+    spawn = jax_threads_running()
     kwargs = {"start_method": "spawn" if spawn else "fork"} if vec_cls is SubprocVecEnv else None
     env_id = f"ultra_spine_env:{cfg.env_id}" if spawn and vec_cls is SubprocVecEnv else cfg.env_id
     wrapper, wrapper_kwargs = None, None

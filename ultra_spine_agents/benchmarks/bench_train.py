@@ -32,7 +32,8 @@ from ultra_spine_agents.train import TRAIN_CONFIG_DIR
 
 from ._common import interleave, script_main
 
-CONFIGS = {"sac": TRAIN_CONFIG_DIR / "sac_bend.yaml", "ppo": TRAIN_CONFIG_DIR / "ppo_bend.yaml"}
+#: PPO first: its SubprocVecEnv workers fork before SBX's JAX starts threads (after, they are spawned).
+CONFIGS = {"ppo": TRAIN_CONFIG_DIR / "ppo_bend.yaml", "sac": TRAIN_CONFIG_DIR / "sac_bend.yaml"}
 #: The kinds each config is compared with (same n_envs).
 COMPARE = {"ppo": ("subproc",), "sac": ()}
 #: The algorithms each config's SB3 algorithm is compared with (same config otherwise), when installed.
