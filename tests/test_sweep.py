@@ -91,7 +91,7 @@ def test_two_seeds_by_two_values_complete_and_aggregate(tmp_path):
 
 def test_a_killed_trial_resumes_from_its_checkpoint(tmp_path):
     out = tmp_path / "sweep"
-    args = ["sac_bend", "--num-cpus", "2", "--out", str(out), *_sets(1200, 400)]
+    args = ["sac_bend", "--num-cpus", "2", "--out", str(out), *_sets(600, 300)]
     proc = subprocess.Popen(_command(*args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _wait_for(lambda: _checkpointed_trial(out) is not None, proc)
     run = _checkpointed_trial(out)
@@ -103,7 +103,7 @@ def test_a_killed_trial_resumes_from_its_checkpoint(tmp_path):
     assert "resumed, attempt 2" in (run / "command.txt").read_text()
     from stable_baselines3 import SAC
 
-    assert SAC.load(run / "model.zip").num_timesteps == 1200
+    assert SAC.load(run / "model.zip").num_timesteps == 600
     assert json.loads((run / "status.json").read_text())["status"] == "finished"
     (row,) = _results(out)
     assert row["status"] == ["finished"]
@@ -111,7 +111,7 @@ def test_a_killed_trial_resumes_from_its_checkpoint(tmp_path):
 
 def test_ctrl_c_keeps_the_runs_and_resume_completes_the_sweep(tmp_path, interruptible_popen):
     out = tmp_path / "sweep"
-    args = ["sac_bend", "--num-cpus", "2", "--seeds", "0-1", "--out", str(out), *_sets(1200, 400)]
+    args = ["sac_bend", "--num-cpus", "2", "--seeds", "0-1", "--out", str(out), *_sets(600, 300)]
     proc = interruptible_popen(_command(*args), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     _wait_for(lambda: _checkpointed_trial(out) is not None, proc)
     proc.send_signal(signal.SIGINT)

@@ -16,7 +16,8 @@ from ultra_spine_agents.train import TRAIN_CONFIG_DIR, checkpoints, load_train_c
 from ultra_spine_env.errors import CheckpointError, ConfigError
 
 REPO = Path(__file__).resolve().parent.parent
-CONFIGS = sorted(TRAIN_CONFIG_DIR.glob("*.yaml"))
+# SBX's config trains, resumes and evaluates in test_sbx.py
+CONFIGS = sorted(p for p in TRAIN_CONFIG_DIR.glob("*.yaml") if not p.stem.startswith("sbx_"))
 FAST = [
     "--set",
     "policy_kwargs.net_arch=[16,16]",
