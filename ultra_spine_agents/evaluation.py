@@ -159,12 +159,10 @@ def load_policy(path: str | Path) -> SB3Policy:
 
 def _run_algo(config: Path) -> str | None:
     """The `algo` of a run's config.yml, None when it has none (the model's class is then found by trying)."""
-    import yaml
+    from ultra_spine_agents.runs import RunFolder
 
     try:
-        data = yaml.safe_load(config.read_text())
-        ((_, body),) = data.items()
-        return body.get("algo")
+        return RunFolder(config.parent).read_config()[1].get("algo")
     except Exception:  # noqa: BLE001 - an unreadable config is load_train_config's to report
         return None
 

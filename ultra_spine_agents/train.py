@@ -131,7 +131,7 @@ class TrainConfig:
                 f"lr_schedule {self.lr_schedule!r}",
                 key="lr_schedule",
             )
-        allowed = set(inspect.signature(_algo_class(self.algo, update_threads(self)).__init__).parameters) - {
+        allowed = set(inspect.signature(_algo_class(self.algo).__init__).parameters) - {
             "self",
             "policy",
             "env",
