@@ -277,6 +277,37 @@ def test_spindle_correction_is_refused_for_tracking_with_the_key_named():
         gym.make("UltraSpine/Track-v0", observe_spindle_correction=True)
 
 
+def test_correction_integral_sums_the_spindle_correction_over_the_gated_steps():
+    env = gym.make(
+        "UltraSpine/Bend-v0",
+        observe_spindle_correction=True,
+        observe_correction_integral=True,
+        randomization={"gear_ratio_error": 0.15},
+    )
+    u = env.unwrapped
+    s, dt, motor = u.observation_structure, u.dt, u.design.layout.motor
+    obs, _ = env.reset(seed=5)
+    np.testing.assert_array_equal(obs[s["correction_integral"]], 0.0)  # nothing at the reset
+    expected, gated = np.zeros(4), [False, False]
+    for _ in range(150):  # ik_open_loop's commands: the tip comes within the gate and rests off the target
+        phi, target_phi = obs[s["spindle_angles"]].astype(float), obs[s["target_spindle_angles"]].astype(float)
+        a = np.clip((target_phi - phi) / (motor.max_speed * dt), -1.0, 1.0).astype(np.float32)
+        obs, _, _, _, info = env.step(a)
+        inside = info["tip_orientation_error"] < 3 * 0.02 and info["tip_position_error"] < 3 * 0.005
+        gated[inside] = True
+        if inside:  # the correction of this step's error, times the control period [s]
+            error = np.asarray(u.task.tip_errors(*u.plant.tip_pose_view())[0][2])  # rotation vector, position
+            expected += (u.task.correction_map @ error) * dt
+        np.testing.assert_allclose(obs[s["correction_integral"]], expected, rtol=1e-5, atol=1e-7)  # float32
+    assert gated == [True, True]  # both branches ran: outside the gate (on the way) and inside it
+    assert np.abs(expected).max() > 0.01  # the gear ratios leave a correction that keeps growing [rad s]
+    obs, _ = env.reset(seed=6)
+    np.testing.assert_array_equal(obs[s["correction_integral"]], 0.0)  # a new episode starts from zero
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v0").observation_space.shape[0] + 8
+    with pytest.raises(ConfigError, match="observe_correction_integral"):
+        gym.make("UltraSpine/Track-v0", observe_correction_integral=True)
+
+
 def test_last_action_entry_and_action_rate_term_known_answer():
     env = gym.make("UltraSpine/Bend-v0", observe_last_action=True, reward={"action_rate": 0.5})
     s = env.unwrapped.observation_structure

@@ -40,6 +40,7 @@ LAST_ACTION = {"observe_last_action": True, "reward": {"action_rate": 0.5}}
 EQUIVALENCE_CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
     ("UltraSpine/Bend-v0", CORRECTION),
     ("UltraSpine/BendTwist-v0", CORRECTION),
+    ("UltraSpine/Bend-v0", {"observe_correction_integral": True}),
     ("UltraSpine/Bend-v0", LAST_ACTION),
     ("UltraSpine/Track-v0", LAST_ACTION),
     ("UltraSpine/Bend-v0", {"action_curve": "cubic", **LAST_ACTION}),

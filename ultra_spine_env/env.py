@@ -18,6 +18,7 @@ from .errors import ConfigError
 from .observation import Entry, ObservationStructure
 from .plant import Plant, SpineDesign
 from .tasks import StepQuantities, Task, make_task
+from .tasks.pose import INTEGRAL_GATE
 
 
 def plant_observation_entries(design: SpineDesign, tensions: bool) -> tuple[list[Entry], list[Entry]]:
@@ -126,6 +127,8 @@ class UltraSpineEnv(gym.Env):
     | `spindle_correction` | 4 | the tip error mapped to spindle angles: the nominal model's truncated | rad |
     | | | least-squares correction at the target (`SpineDesign.tip_correction_map`, what | |
     | | | `ik_feedback` integrates); set-point tasks, with `observe_spindle_correction` | |
+    | `correction_integral` | 4 | the time integral of that correction since the reset, taken while both | rad s |
+    | | | tip errors are within 3 success thresholds; set-point tasks, with `observe_correction_integral` | |
     | `last_action` | 4 | the last step's action (zeros after a reset), with `observe_last_action` | - |
     | `cable_tensions` | n_cables | only with `observe_tensions` | N |
 
@@ -173,6 +176,9 @@ class UltraSpineEnv(gym.Env):
     reward term (unweighted by default), aimed at policies that hunt about the target instead of resting.
     Optional `action_curve: cubic` (default linear): speed a^3 * max_speed, the same top speed with a
     command's small errors shrunk near rest (0.1 -> 0.001 of max_speed).
+    Optional `correction_integral` entry (`observe_correction_integral`, off by default: +4 entries): an
+    integrator state for policies, since a policy without memory rests wherever its output is zero, off the
+    target by however much the hardware's gear ratios are off.
     v0 (package 0.2): first release.
     """
 
@@ -214,6 +220,9 @@ class UltraSpineEnv(gym.Env):
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
+        self._sl_integral = s["correction_integral"] if c.observe_correction_integral else None
+        self._integral = np.zeros(n_spindles)  # [rad s] correction_integral's state
+        self._gate = (INTEGRAL_GATE * c.success_orientation, INTEGRAL_GATE * c.success_position)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
@@ -257,6 +266,7 @@ class UltraSpineEnv(gym.Env):
         reset_episode(self.plant, self.task, self.np_random, options, self.config.start)
         self._steps = 0
         self._last_action = self._zero_action
+        self._integral = np.zeros(self.plant.n_spindles)
         self._write_target()
         no = [False] * self.plant.n_spindles
         obs, _, info = self._outcome(self._zero_action, no, no)
@@ -326,12 +336,19 @@ class UltraSpineEnv(gym.Env):
             per[per[:, 3] < 0.0, 3:7] *= -1.0  # quaternion sign: w >= 0
         out[self._sl_spindles] = plant.phi
         out[self._sl_errors] = errors  # rotation vector, position difference
-        if self._sl_scaled is not None or self._sl_correction is not None:
+        corrected = self._sl_correction is not None or self._sl_integral is not None
+        if self._sl_scaled is not None or corrected:
             err = np.asarray(errors)
             if self._sl_scaled is not None:
                 out[self._sl_scaled] = np.tanh(err / self._error_scales)
-            if self._sl_correction is not None:  # the vector env's expression, for the same bits
-                out[self._sl_correction] = (task.correction_map * err[None, :]).sum(axis=-1)
+            if corrected:  # the vector env's expressions, for the same bits
+                correction = (task.correction_map * err[None, :]).sum(axis=-1)
+                if self._sl_correction is not None:
+                    out[self._sl_correction] = correction
+                if self._sl_integral is not None:
+                    if self._steps > 0 and e_rot < self._gate[0] and e_pos < self._gate[1]:
+                        self._integral = self._integral + correction * self.dt
+                    out[self._sl_integral] = self._integral
         if self._sl_last_action is not None:
             out[self._sl_last_action] = a
         if self._sl_tensions is not None:

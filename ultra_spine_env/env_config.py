@@ -91,6 +91,11 @@ class EnvConfig:
         "(the correction ik_feedback integrates; set-point tasks only)",
         default=False,
     )
+    observe_correction_integral: bool = spec(
+        "append the time integral of the spindle correction since the reset, taken while both tip errors are "
+        "within 3 success thresholds (a policy's integrator state; set-point tasks only)",
+        default=False,
+    )
     action_curve: str = spec(
         "spindle speed of an action entry a: linear (a * max_speed) or cubic (a^3 * max_speed: the same top "
         "speed, finer near rest)",

@@ -34,6 +34,7 @@ from .errors import ConfigError
 from .physics import SpineBatch
 from .plant import Plant, SpineDesign
 from .tasks import StepQuantities, make_task, make_task_batch
+from .tasks.pose import INTEGRAL_GATE
 
 #: The per-env info keys of a step, beside the reward terms.
 INFO_KEYS = (
@@ -143,6 +144,9 @@ class UltraSpineVectorEnv(VectorEnv):
         self._sl_tensions = s["cable_tensions"] if c.observe_tensions else None
         self._sl_scaled = s["tip_error_scaled"] if c.observe_scaled_errors else None
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
+        self._sl_integral = s["correction_integral"] if c.observe_correction_integral else None
+        self._integral = np.zeros((N, self.n_spindles))  # [rad s] correction_integral's state
+        self._gate = (INTEGRAL_GATE * c.success_orientation, INTEGRAL_GATE * c.success_position)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
         self._cubic = c.action_curve == "cubic"
         self._last_action = np.zeros((N, self.n_spindles))  # each env's last action (zeros after a reset)
@@ -213,6 +217,7 @@ class UltraSpineVectorEnv(VectorEnv):
             self.G_hw[i] = plant.hardware.G
             self.steps[i] = 0
             self._last_action[i] = 0.0
+            self._integral[i] = 0.0
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
@@ -326,8 +331,16 @@ class UltraSpineVectorEnv(VectorEnv):
         out[:, self._sl_errors] = errors
         if self._sl_scaled is not None:
             out[:, self._sl_scaled] = np.tanh(errors / self._error_scales)
-        if self._sl_correction is not None:
-            out[:, self._sl_correction] = (tb.correction_map[idx] * errors[:, None, :]).sum(axis=-1)
+        if self._sl_correction is not None or self._sl_integral is not None:
+            correction = (tb.correction_map[idx] * errors[:, None, :]).sum(axis=-1)
+            if self._sl_correction is not None:
+                out[:, self._sl_correction] = correction
+            if self._sl_integral is not None:
+                on = (self.steps[idx] > 0) & (e_rot < self._gate[0]) & (e_pos < self._gate[1])
+                self._integral[idx] = np.where(
+                    on[:, None], self._integral[idx] + correction * self.dt, self._integral[idx]
+                )
+                out[:, self._sl_integral] = self._integral[idx]
         if self._sl_last_action is not None:
             out[:, self._sl_last_action] = a
         if self._sl_tensions is not None:

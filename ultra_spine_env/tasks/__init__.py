@@ -37,11 +37,9 @@ def make_task(design: SpineDesign, config: EnvConfig) -> Task:
     """The task named by `config.task`, on `design`."""
     w = config.workspace
     if config.is_tracking:
-        if config.observe_spindle_correction:
-            raise ConfigError(
-                "observe_spindle_correction is for the set-point tasks (bend, bend_twist), not a tracking task",
-                key="observe_spindle_correction",
-            )
+        for key in ("observe_spindle_correction", "observe_correction_integral"):
+            if getattr(config, key):
+                raise ConfigError(f"{key} is for the set-point tasks (bend, bend_twist), not a tracking task", key=key)
         t = config.track
         return TrackTask(
             design,
@@ -69,4 +67,5 @@ def make_task(design: SpineDesign, config: EnvConfig) -> Task:
         config.success_position,
         config.reward,
         spindle_correction=config.observe_spindle_correction,
+        correction_integral=config.observe_correction_integral,
     )

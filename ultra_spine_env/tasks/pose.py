@@ -20,6 +20,15 @@ SPINDLE_CORRECTION = (
     "what ik_feedback integrates"
 )
 
+CORRECTION_INTEGRAL = (
+    "the time integral of spindle_correction since the reset, taken only while both tip errors are within "
+    "INTEGRAL_GATE times their success thresholds (no wind-up on the way): an integrator state, so that a "
+    "policy can remove a steady error that its other inputs cannot tell apart from rest"
+)
+
+#: [success thresholds] the integral of `CORRECTION_INTEGRAL` runs while both tip errors are below this many.
+INTEGRAL_GATE = 3.0
+
 
 class PoseTask(Task):
     """A target (theta_x, theta_y, psi) [rad per gap] of the pose family, uniform in a workspace box.
@@ -35,6 +44,7 @@ class PoseTask(Task):
         success_orientation, success_position: success thresholds [rad], [m].
         weights: reward term weights, by name.
         spindle_correction: observe the tip error mapped to spindle angles (`correction_map`).
+        correction_integral: observe that correction's time integral (the env keeps it; `CORRECTION_INTEGRAL`).
     """
 
     name = "pose"
@@ -49,13 +59,16 @@ class PoseTask(Task):
         success_position: float,
         weights: Mapping[str, float],
         spindle_correction: bool = False,
+        correction_integral: bool = False,
     ):
         self.name = name
         super().__init__(weights)
         self.design = design
-        #: (n_spindles, 6) map of the tip error to a spindle correction at the target (`spindle_correction`), or None.
+        #: (n_spindles, 6) map of the tip error to a spindle correction at the target (`spindle_correction`,
+        #: `correction_integral`), or None.
         self.correction_map: np.ndarray | None = None
         self._spindle_correction = spindle_correction
+        self._correction_integral = correction_integral
         self.theta_max = theta_max
         self.psi_max = psi_max if name.endswith("twist") else 0.0
         self.success_orientation = success_orientation
@@ -66,20 +79,30 @@ class PoseTask(Task):
 
     def observation_entries(self) -> list[Entry]:
         """The task's part of the observation."""
-        return [
-            Entry("target", 3, "rad", "target (theta_x, theta_y, psi) per gap"),
-            Entry(
-                "target_spindle_angles",
-                self.design.n_spindles,
-                "rad",
-                "the target's nominal spindle angles (what `ik_open_loop` commands)",
-            ),
-            Entry("tip_rotation_error", 3, "rad", "tip orientation error, rotation vector from the tip to the target"),
-            Entry("tip_position_error", 3, "m", "tip position error, target centroid minus tip centroid"),
-        ] + (
-            [Entry("spindle_correction", self.design.n_spindles, "rad", SPINDLE_CORRECTION)]
-            if self._spindle_correction
-            else []
+        return (
+            [
+                Entry("target", 3, "rad", "target (theta_x, theta_y, psi) per gap"),
+                Entry(
+                    "target_spindle_angles",
+                    self.design.n_spindles,
+                    "rad",
+                    "the target's nominal spindle angles (what `ik_open_loop` commands)",
+                ),
+                Entry(
+                    "tip_rotation_error", 3, "rad", "tip orientation error, rotation vector from the tip to the target"
+                ),
+                Entry("tip_position_error", 3, "m", "tip position error, target centroid minus tip centroid"),
+            ]
+            + (
+                [Entry("spindle_correction", self.design.n_spindles, "rad", SPINDLE_CORRECTION)]
+                if self._spindle_correction
+                else []
+            )
+            + (
+                [Entry("correction_integral", self.design.n_spindles, "rad s", CORRECTION_INTEGRAL)]
+                if self._correction_integral
+                else []
+            )
         )
 
     def sample_start(self, rng: np.random.Generator) -> np.ndarray:
@@ -104,7 +127,7 @@ class PoseTask(Task):
         self.target = np.asarray(target, dtype=float)
         self.family_pose: Pose = self.design.family_pose(self.target)
         self.target_phi, self.target_pose = self.design.reachable_pose(self.target, self.family_pose)
-        if self._spindle_correction:
+        if self._spindle_correction or self._correction_integral:
             self.correction_map = self.design.tip_correction_map(self.target_phi, self.target_pose)
         (Rt, pt), (Rf, pf) = self.target_pose, self.family_pose
         self._refs = (np.stack([Rt[-1], Rf[-1]]), np.stack([pt[-1], pf[-1]]), [pt[-1].tolist(), pf[-1].tolist()])
