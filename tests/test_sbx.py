@@ -1,12 +1,14 @@
 """SBX (SB3's JAX version, the `sbx` extra): `sbx_sac` trains, checkpoints, resumes, evaluates and repeats
 its seeded runs like SB3's SAC; without SBX the errors say how to install it."""
 
+import shutil
 import subprocess
 import sys
 
 import numpy as np
 import pytest
 import sbx
+import stable_baselines3
 
 from ultra_spine_agents.evaluation import load_policy
 from ultra_spine_agents.train import TRAIN_CONFIG_DIR, load_train_config, main, sbx_class
@@ -58,7 +60,16 @@ def test_sbx_algo_takes_a_constant_learning_rate():
         load_train_config(SBX_SAC, [("lr_schedule", "linear")])
 
 
-def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch):
+def test_an_sbx_model_zip_without_its_run_loads_with_sbx(sbx_run, tmp_path):
+    bare = tmp_path / "bare.zip"  # no config.yml beside it: the zip's saved policy class tells the algo
+    shutil.copy(sbx_run / "model.zip", bare)
+    assert isinstance(load_policy(bare).model, sbx.SAC)
+    sb3 = tmp_path / "sb3.zip"
+    stable_baselines3.SAC("MlpPolicy", "Pendulum-v1").save(sb3)
+    assert type(load_policy(sb3).model) is stable_baselines3.SAC  # an SB3 zip is not taken for SBX's
+
+
+def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
     with pytest.raises(ConfigError, match=r"ultra-spine-env\[sbx\]"):
         sbx_class("SAC")
@@ -66,6 +77,9 @@ def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch):
         load_train_config(SBX_SAC)
     with pytest.raises(CheckpointError, match=r"trained with sbx_sac.*ultra-spine-env\[sbx\]"):
         load_policy(sbx_run)
+    shutil.copy(sbx_run / "model.zip", tmp_path / "bare.zip")
+    with pytest.raises(CheckpointError, match=r"trained with sbx_sac.*ultra-spine-env\[sbx\]"):
+        load_policy(tmp_path / "bare.zip")
 
 
 def test_subproc_workers_are_spawned_once_jax_runs(tmp_path):

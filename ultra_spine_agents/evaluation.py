@@ -8,8 +8,10 @@ each episode depends only on its seed, so results are the same whichever process
 from __future__ import annotations
 
 import csv
+import json
 import math
 import pickle
+import zipfile
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -115,17 +117,19 @@ def load_policy(path: str | Path) -> SB3Policy:
     """Load an SB3 policy: a model zip, a run folder, or a shipped policy's name (see `runs.model_files`),
     with its observation normalisation and, for a run trained with another `action_mode`, the
     controller that turns its actions into the env's (`ultra_spine_agents.wrappers`). A run of an SBX algo
-    (its config.yml's `algo`) loads with SBX.
+    (its config.yml's `algo`; without a config, the policy class that the zip's `data` names) loads with SBX.
 
     Raises:
         CheckpointError: no such policy, not a readable SB3 model, or an SBX run without SBX installed.
     """
     from stable_baselines3 import PPO, SAC, TD3
 
-    from ultra_spine_agents.train import SBX_ALGOS, SBX_INSTALL, sbx_class
+    from ultra_spine_agents.train import SBX_ALGOS, sbx_class
 
     files = model_files(path)
-    algo = None if files.config is None else _run_algo(files.config)
+    algo = _run_algo(files.config) if files.config is not None else None
+    if algo is None:
+        algo = _zip_sbx_algo(files.model)
     if algo in SBX_ALGOS:
         try:
             classes = [sbx_class(SBX_ALGOS[algo])]
@@ -142,8 +146,7 @@ def load_policy(path: str | Path) -> SB3Policy:
         except Exception as err:  # noqa: BLE001 - try the next algorithm, report all below
             errors.append(f"{cls.__name__}: {type(err).__name__}: {err}")
     if model is None:
-        hint = f"; an SBX model loads with SBX: {SBX_INSTALL}" if "sbx" in "; ".join(errors) else ""
-        raise CheckpointError(f"{files.model} is not a readable SB3 model ({'; '.join(errors)[:500]}){hint}")
+        raise CheckpointError(f"{files.model} is not a readable SB3 model ({'; '.join(errors)[:500]})")
     obs_rms, clip_obs, eps = None, 10.0, 1e-8
     if files.vecnormalize is not None:
         try:
@@ -165,6 +168,22 @@ def _run_algo(config: Path) -> str | None:
         return RunFolder(config.parent).read_config()[1].get("algo")
     except Exception:  # noqa: BLE001 - an unreadable config is load_train_config's to report
         return None
+
+
+def _zip_sbx_algo(model: Path) -> str | None:
+    """The SBX algo (`SBX_ALGOS`' key) of a model zip whose saved policy class is SBX's (its `data` names the
+    class's module, e.g. `sbx.sac.policies`), None for any other file."""
+    from ultra_spine_agents.train import SBX_ALGOS
+
+    try:
+        with zipfile.ZipFile(model) as z:
+            policy_class = json.loads(z.read("data")).get("policy_class")
+    except Exception:  # noqa: BLE001 - not a model zip: the loaders below say what is wrong with it
+        return None
+    module = policy_class.get("__module__", "") if isinstance(policy_class, dict) else ""
+    parts = module.split(".")
+    algo = f"sbx_{parts[1]}" if len(parts) > 1 and parts[0] == "sbx" else None
+    return algo if algo in SBX_ALGOS else None
 
 
 def _wrap_action_mode(policy, config: Path | None):
