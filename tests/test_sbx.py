@@ -69,6 +69,14 @@ def test_an_sbx_model_zip_without_its_run_loads_with_sbx(sbx_run, tmp_path):
     assert type(load_policy(sb3).model) is stable_baselines3.SAC  # an SB3 zip is not taken for SBX's
 
 
+def test_the_train_bench_compares_sbx_only_where_it_imports(monkeypatch):
+    from ultra_spine_agents.benchmarks.bench_train import _installed
+
+    assert _installed("sbx_sac") and _installed("sac")
+    monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
+    assert not _installed("sbx_sac") and _installed("sac")
+
+
 def test_without_sbx_the_errors_say_how_to_install_it(sbx_run, monkeypatch, tmp_path):
     monkeypatch.setitem(sys.modules, "sbx", None)  # import sbx now raises ImportError
     with pytest.raises(ConfigError, match=r"ultra-spine-env\[sbx\]"):

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from ultra_spine_agents.train import TRAIN_CONFIG_DIR
+from ultra_spine_env.errors import ConfigError
 
 from ._common import interleave, script_main
 
@@ -129,14 +130,16 @@ def bench_config(
 
 
 def _installed(algo: str) -> bool:
-    """Whether `algo`'s library imports here (SBX's are an extra)."""
-    from ultra_spine_agents.train import SBX_ALGOS
+    """Whether `algo`'s library imports here (SBX's are an extra): the import that training makes."""
+    from ultra_spine_agents.train import SBX_ALGOS, sbx_class
 
     if algo not in SBX_ALGOS:
         return True
-    import importlib.util
-
-    return importlib.util.find_spec("sbx") is not None
+    try:
+        sbx_class(SBX_ALGOS[algo])
+    except ConfigError:
+        return False
+    return True
 
 
 def run(
