@@ -20,14 +20,14 @@ SPINDLE_CORRECTION = (
     "what ik_feedback integrates"
 )
 
-CORRECTION_INTEGRAL = (
-    "the time integral of spindle_correction since the reset, taken only while both tip errors are within "
-    "INTEGRAL_GATE times their success thresholds (no wind-up on the way): an integrator state, so that a "
-    "policy can remove a steady error that its other inputs cannot tell apart from rest"
-)
-
 #: [success thresholds] the integral of `CORRECTION_INTEGRAL` runs while both tip errors are below this many.
 INTEGRAL_GATE = 3.0
+
+CORRECTION_INTEGRAL = (
+    "the time integral of spindle_correction since the reset, taken only while both tip errors are within "
+    f"{INTEGRAL_GATE:g} times their success thresholds (no wind-up on the way): an integrator state, so that a "
+    "policy can remove a steady error that its other inputs cannot tell apart from rest"
+)
 
 
 class PoseTask(Task):
