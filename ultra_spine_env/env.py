@@ -66,6 +66,11 @@ def error_scales(config: EnvConfig) -> np.ndarray:
     return np.array([config.success_orientation] * 3 + [config.success_position] * 3)
 
 
+def integral_gate(config: EnvConfig) -> tuple[float, float]:
+    """The orientation [rad] and position [m] errors below which `correction_integral` integrates."""
+    return INTEGRAL_GATE * config.success_orientation, INTEGRAL_GATE * config.success_position
+
+
 _DESIGNS: dict[tuple[str, str, str], SpineDesign] = {}
 
 
@@ -222,7 +227,7 @@ class UltraSpineEnv(gym.Env):
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
         self._sl_integral = s["correction_integral"] if c.observe_correction_integral else None
         self._integral = np.zeros(n_spindles)  # [rad s] correction_integral's state
-        self._gate = (INTEGRAL_GATE * c.success_orientation, INTEGRAL_GATE * c.success_position)
+        self._gate = integral_gate(c)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)

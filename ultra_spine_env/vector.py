@@ -28,13 +28,12 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import error_scales, observation_structure_of, reset_episode
+from .env import error_scales, integral_gate, observation_structure_of, reset_episode
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError
 from .physics import SpineBatch
 from .plant import Plant, SpineDesign
 from .tasks import StepQuantities, make_task, make_task_batch
-from .tasks.pose import INTEGRAL_GATE
 
 #: The per-env info keys of a step, beside the reward terms.
 INFO_KEYS = (
@@ -146,7 +145,7 @@ class UltraSpineVectorEnv(VectorEnv):
         self._sl_correction = s["spindle_correction"] if c.observe_spindle_correction else None
         self._sl_integral = s["correction_integral"] if c.observe_correction_integral else None
         self._integral = np.zeros((N, self.n_spindles))  # [rad s] correction_integral's state
-        self._gate = (INTEGRAL_GATE * c.success_orientation, INTEGRAL_GATE * c.success_position)
+        self._gate = integral_gate(c)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
         self._cubic = c.action_curve == "cubic"
         self._last_action = np.zeros((N, self.n_spindles))  # each env's last action (zeros after a reset)

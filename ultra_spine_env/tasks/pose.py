@@ -79,31 +79,20 @@ class PoseTask(Task):
 
     def observation_entries(self) -> list[Entry]:
         """The task's part of the observation."""
-        return (
-            [
-                Entry("target", 3, "rad", "target (theta_x, theta_y, psi) per gap"),
-                Entry(
-                    "target_spindle_angles",
-                    self.design.n_spindles,
-                    "rad",
-                    "the target's nominal spindle angles (what `ik_open_loop` commands)",
-                ),
-                Entry(
-                    "tip_rotation_error", 3, "rad", "tip orientation error, rotation vector from the tip to the target"
-                ),
-                Entry("tip_position_error", 3, "m", "tip position error, target centroid minus tip centroid"),
-            ]
-            + (
-                [Entry("spindle_correction", self.design.n_spindles, "rad", SPINDLE_CORRECTION)]
-                if self._spindle_correction
-                else []
-            )
-            + (
-                [Entry("correction_integral", self.design.n_spindles, "rad s", CORRECTION_INTEGRAL)]
-                if self._correction_integral
-                else []
-            )
-        )
+        n = self.design.n_spindles
+        entries = [
+            Entry("target", 3, "rad", "target (theta_x, theta_y, psi) per gap"),
+            Entry(
+                "target_spindle_angles", n, "rad", "the target's nominal spindle angles (what `ik_open_loop` commands)"
+            ),
+            Entry("tip_rotation_error", 3, "rad", "tip orientation error, rotation vector from the tip to the target"),
+            Entry("tip_position_error", 3, "m", "tip position error, target centroid minus tip centroid"),
+        ]
+        if self._spindle_correction:
+            entries.append(Entry("spindle_correction", n, "rad", SPINDLE_CORRECTION))
+        if self._correction_integral:
+            entries.append(Entry("correction_integral", n, "rad s", CORRECTION_INTEGRAL))
+        return entries
 
     def sample_start(self, rng: np.random.Generator) -> np.ndarray:
         """A start pose (theta_x, theta_y, psi) [rad per gap] of reset option start="ik": uniform in the box."""
