@@ -256,6 +256,28 @@ def test_precision_term_known_answer():
     assert type(info["reward_precision"]) is float  # as the other terms, not a numpy scalar
 
 
+def test_precision_worst_term_pays_for_the_worse_error_in_threshold_units():
+    from ultra_spine_agents.baselines import make_baseline
+
+    kw = {"reward": {"precision_worst": 2.0}, "randomization": {"gear_ratio_error": 0.15}}
+    env = gym.make("UltraSpine/Bend-v0", **kw)
+    vec = gym.make_vec("UltraSpine/Bend-v0", num_envs=1, vectorization_mode="vector_entry_point", **kw)
+    drive = make_baseline("ik_open_loop", env)
+    obs, _ = env.reset(seed=0)
+    vec.reset(seed=0)
+    rotation_worse = []
+    for _ in range(40):  # on the way to the target, each error is the worse one at some steps
+        action, _ = drive.predict(obs, None, None, True)
+        obs, _, _, _, info = env.step(action)
+        _, _, _, _, vinfo = vec.step(action[None])
+        rot, pos = info["tip_orientation_error"] / 0.02, info["tip_position_error"] / 0.005
+        rotation_worse.append(rot > pos)
+        assert info["reward_precision_worst"] == pytest.approx(2.0 * np.exp(-max(rot, pos)), rel=1e-12)
+        assert vinfo["reward_precision_worst"][0] == info["reward_precision_worst"]  # bit for bit
+    assert type(info["reward_precision_worst"]) is float
+    assert any(rotation_worse) and not all(rotation_worse)
+
+
 def test_spindle_correction_is_the_least_squares_correction_of_the_tip_error():
     env = gym.make("UltraSpine/Bend-v0", observe_spindle_correction=True, randomization={"gear_ratio_error": 0.15})
     obs, _ = env.reset(seed=3)

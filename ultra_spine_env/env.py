@@ -151,7 +151,8 @@ class UltraSpineEnv(gym.Env):
     a cubic `action_curve`), `action_rate`
     -mean((a - a_prev)^2) (a_prev: the last step's action, zeros at an episode's first step), `torque`
     -sum_s max(0, |tau_s| - tau_max) [N m], `success` 1 while successful, `precision`
-    exp(-(e_rot / success_orientation + e_pos / success_position)) (unused unless a config weights it).
+    exp(-(e_rot / success_orientation + e_pos / success_position)), `precision_worst`
+    exp(-max(e_rot / success_orientation, e_pos / success_position)) (these two unused unless a config weights them).
     Each weighted term is in `info["reward_<term>"]`; they sum exactly to the reward. Success:
     e_rot < success_orientation and e_pos < success_position.
 
@@ -184,6 +185,8 @@ class UltraSpineEnv(gym.Env):
     Optional `correction_integral` entry (`observe_correction_integral`, off by default: +4 entries): an
     integrator state for policies, since a policy without memory rests wherever its output is zero, off the
     target by however much the hardware's gear ratios are off.
+    Optional `precision_worst` reward term (unweighted by default): the precision of the worse tip error in
+    threshold units, which, unlike `precision`'s sum, rises along the success test's boundary.
     v0 (package 0.2): first release.
     """
 
@@ -372,6 +375,7 @@ class UltraSpineEnv(gym.Env):
             success=success,
             obs=out,
             error_in_thresholds=e_rot * self._inv_thresholds[0] + e_pos * self._inv_thresholds[1],
+            worst_in_thresholds=max(e_rot * self._inv_thresholds[0], e_pos * self._inv_thresholds[1]),
             action_change=sum([(u - v) * (u - v) for u, v in zip(a, self._last_action)]) / len(a),
         )
         self._last_action = a

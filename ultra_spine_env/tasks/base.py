@@ -48,6 +48,8 @@ class StepQuantities:
         success: whether both errors are under the success thresholds.
         obs: the observation before noise (float64; `observation_structure` names its slices).
         error_in_thresholds: orientation_error / success_orientation + position_error / success_position.
+        worst_in_thresholds: max(orientation_error / success_orientation, position_error / success_position):
+            below 1 exactly when the step is a success.
         action_change: mean of the squared change of the action since the last step (the action before
             an episode's first step counts as zeros).
     """
@@ -62,6 +64,7 @@ class StepQuantities:
     success: Any
     obs: Any
     error_in_thresholds: Any = 0.0
+    worst_in_thresholds: Any = 0.0
     action_change: Any = 0.0
 
 
@@ -105,6 +108,16 @@ def precision(q: StepQuantities):
     so the two agree bit for bit."""
     value = np.exp(-q.error_in_thresholds)
     return float(value) if isinstance(q.error_in_thresholds, float) else value
+
+
+def precision_worst(q: StepQuantities):
+    """exp(-max(e_rot / success_orientation, e_pos / success_position)): the precision of the worse of the two
+    errors, the one that success waits for. With four spindles and gear ratios that are off, the tip cannot
+    null both errors; `precision` pays for their sum, so it can rest where one error is well within its
+    threshold and the other is just outside. This term pays for whichever error is worse, so it rises along
+    the success test's own boundary."""
+    value = np.exp(-q.worst_in_thresholds)
+    return float(value) if isinstance(q.worst_in_thresholds, float) else value
 
 
 class Task:
@@ -165,6 +178,7 @@ Task.reward_terms = {
     "torque": torque,
     "success": success,
     "precision": precision,
+    "precision_worst": precision_worst,
 }
 
 
