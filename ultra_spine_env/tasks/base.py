@@ -49,7 +49,7 @@ class StepQuantities:
         obs: the observation before noise (float64; `observation_structure` names its slices).
         error_in_thresholds: orientation_error / success_orientation + position_error / success_position.
         worst_in_thresholds: max(orientation_error / success_orientation, position_error / success_position):
-            below 1 exactly when the step is a success.
+            below 1 when the step is a success (up to the rounding of the thresholds' inverses).
         action_change: mean of the squared change of the action since the last step (the action before
             an episode's first step counts as zeros).
     """
