@@ -374,8 +374,8 @@ class UltraSpineEnv(gym.Env):
             position_error=e_pos,
             success=success,
             obs=out,
-            error_in_thresholds=e_rot * self._inv_thresholds[0] + e_pos * self._inv_thresholds[1],
-            worst_in_thresholds=max(e_rot * self._inv_thresholds[0], e_pos * self._inv_thresholds[1]),
+            orientation_in_thresholds=e_rot * self._inv_thresholds[0],
+            position_in_thresholds=e_pos * self._inv_thresholds[1],
             action_change=sum([(u - v) * (u - v) for u, v in zip(a, self._last_action)]) / len(a),
         )
         self._last_action = a

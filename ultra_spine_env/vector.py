@@ -357,8 +357,8 @@ class UltraSpineVectorEnv(VectorEnv):
             position_error=e_pos,
             success=success,
             obs=out,
-            error_in_thresholds=e_rot * self._inv_thresholds[0] + e_pos * self._inv_thresholds[1],
-            worst_in_thresholds=np.maximum(e_rot * self._inv_thresholds[0], e_pos * self._inv_thresholds[1]),
+            orientation_in_thresholds=e_rot * self._inv_thresholds[0],
+            position_in_thresholds=e_pos * self._inv_thresholds[1],
             action_change=np.sum((a - self._last_action[idx]) ** 2, axis=-1) / a.shape[-1],
         )
         self._last_action[idx] = a  # a reset's call passes zeros

@@ -47,9 +47,10 @@ class StepQuantities:
         position_error: distance from the top vertebra's centroid to the target's [m].
         success: whether both errors are under the success thresholds.
         obs: the observation before noise (float64; `observation_structure` names its slices).
-        error_in_thresholds: orientation_error / success_orientation + position_error / success_position.
-        worst_in_thresholds: max(orientation_error / success_orientation, position_error / success_position):
-            below 1 when the step is a success (up to the rounding of the thresholds' inverses).
+        orientation_in_thresholds, position_in_thresholds: orientation_error / success_orientation and
+            position_error / success_position; their sum is `error_in_thresholds`, their larger
+            `worst_in_thresholds` (below 1 when the step is a success, up to the rounding of the thresholds'
+            inverses), each worked out only when a term reads it.
         action_change: mean of the squared change of the action since the last step (the action before
             an episode's first step counts as zeros).
     """
@@ -63,9 +64,19 @@ class StepQuantities:
     position_error: Any
     success: Any
     obs: Any
-    error_in_thresholds: Any = 0.0
-    worst_in_thresholds: Any = 0.0
+    orientation_in_thresholds: Any = 0.0
+    position_in_thresholds: Any = 0.0
     action_change: Any = 0.0
+
+    @property
+    def error_in_thresholds(self) -> Any:
+        """The sum of the two tip errors in units of their success thresholds."""
+        return self.orientation_in_thresholds + self.position_in_thresholds
+
+    @property
+    def worst_in_thresholds(self) -> Any:
+        """The larger of the two tip errors in units of their success thresholds."""
+        return np.maximum(self.orientation_in_thresholds, self.position_in_thresholds)
 
 
 RewardTerm = Callable[[StepQuantities], Any]
@@ -107,7 +118,7 @@ def precision(q: StepQuantities):
     A float for one env (as the other terms), an array over a vector env's batch; numpy's exp in both,
     so the two agree bit for bit."""
     value = np.exp(-q.error_in_thresholds)
-    return float(value) if isinstance(q.error_in_thresholds, float) else value
+    return float(value) if np.ndim(value) == 0 else value
 
 
 def precision_worst(q: StepQuantities):
@@ -117,7 +128,7 @@ def precision_worst(q: StepQuantities):
     threshold and the other is just outside. This term pays for whichever error is worse, so it rises along
     the success test's own boundary."""
     value = np.exp(-q.worst_in_thresholds)
-    return float(value) if isinstance(q.worst_in_thresholds, float) else value
+    return float(value) if np.ndim(value) == 0 else value
 
 
 class Task:
