@@ -1,7 +1,7 @@
 # ppo_bend_long with the precision of the worse tip error (reward.precision_worst) instead of that of their
 # sum (reward.precision). With the gear ratios off, four spindles cannot null both tip errors; the sum's
 # optimum can leave one error just outside its threshold with the other well inside (the misses of the
-# earlier studies: 6-7 mm with 10-15 mrad). The worse error's term rises along the success test's boundary.
+# earlier studies: 5-7 mm with 10-16 mrad). The worse error's term rises along the success test's boundary.
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
