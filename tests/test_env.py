@@ -330,6 +330,28 @@ def test_correction_integral_sums_the_spindle_correction_over_the_gated_steps():
         gym.make("UltraSpine/Track-v0", observe_correction_integral=True)
 
 
+def test_gear_ratio_error_entry_is_the_episodes_drawn_drum_ratios():
+    env = gym.make("UltraSpine/Bend-v0", observe_gear_ratio_error=True, randomization={"gear_ratio_error": 0.15})
+    u = env.unwrapped
+    s = u.observation_structure
+    G = u.design.actuation.G
+    assert s.size == gym.make("UltraSpine/Bend-v0").observation_space.shape[0] + np.count_nonzero(G) == 75 + 16
+    seen = []
+    for seed in (4, 5):
+        obs, _ = env.reset(seed=seed)
+        G_hw = u.plant.hardware.G
+        expected = np.array([G_hw[r, c] / G[r, c] - 1.0 for r, c in zip(*np.nonzero(G))])  # row order
+        np.testing.assert_array_equal(obs[s["gear_ratio_error"]], expected.astype(np.float32))
+        assert np.all(np.abs(expected) <= 0.15) and np.abs(expected).max() > 0.05
+        for _ in range(3):  # the hardware of the episode: it does not change while it runs
+            obs, *_ = env.step(np.full(4, 0.3, np.float32))
+            np.testing.assert_array_equal(obs[s["gear_ratio_error"]], expected.astype(np.float32))
+        seen.append(expected)
+    assert not np.allclose(seen[0], seen[1])  # a reset draws new hardware
+    obs, _ = gym.make("UltraSpine/Bend-v0", observe_gear_ratio_error=True).reset(seed=4)
+    np.testing.assert_array_equal(obs[s["gear_ratio_error"]], 0.0)  # no error drawn: nominal ratios
+
+
 def test_last_action_entry_and_action_rate_term_known_answer():
     env = gym.make("UltraSpine/Bend-v0", observe_last_action=True, reward={"action_rate": 0.5})
     s = env.unwrapped.observation_structure

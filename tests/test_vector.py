@@ -44,6 +44,7 @@ EQUIVALENCE_CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
     ("UltraSpine/Bend-v0", LAST_ACTION),
     ("UltraSpine/Track-v0", LAST_ACTION),
     ("UltraSpine/Bend-v0", {"action_curve": "cubic", **LAST_ACTION}),
+    ("UltraSpine/BendTwist-v0", {"observe_gear_ratio_error": True}),
 ]
 
 

@@ -45,7 +45,9 @@ def observation_structure_of(design: SpineDesign, config: EnvConfig, task: Task 
     task = make_task(design, config) if task is None else task
     scaled = [Entry("tip_error_scaled", 6, "-", SCALED_ERRORS)] if config.observe_scaled_errors else []
     last = [Entry("last_action", design.n_spindles, "-", LAST_ACTION)] if config.observe_last_action else []
-    return ObservationStructure(head + task.observation_entries() + scaled + last + tail)
+    n_wound = int(np.count_nonzero(design.actuation.G))
+    gear = [Entry("gear_ratio_error", n_wound, "-", GEAR_RATIO_ERROR)] if config.observe_gear_ratio_error else []
+    return ObservationStructure(head + task.observation_entries() + scaled + last + gear + tail)
 
 
 SCALED_ERRORS = (
@@ -59,6 +61,19 @@ LAST_ACTION = (
     "the last step's action, clipped to [-1, 1] (zeros after a reset): the commands a policy gave, so that it "
     "can tell its own swinging from the spine's"
 )
+
+
+GEAR_RATIO_ERROR = (
+    "the episode's relative gear ratio error of each wound drum, G_hw / G - 1 over the coupling matrix's nonzero "
+    "entries in row order (privileged: for a critic in training; hardware has no sensor for it)"
+)
+
+
+def gear_ratio_error_of(G_hw: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """The relative gear ratio error [-] of each wound drum: G_hw / G - 1 at the nonzero entries of the nominal
+    coupling matrix `G` (n_cables, n_spindles), in row order; `G_hw` may have leading batch axes."""
+    wound = G != 0
+    return G_hw[..., wound] / G[wound] - 1.0
 
 
 def error_scales(config: EnvConfig) -> np.ndarray:
@@ -135,6 +150,8 @@ class UltraSpineEnv(gym.Env):
     | `correction_integral` | 4 | the time integral of that correction since the reset, taken while both | rad s |
     | | | tip errors are within 3 success thresholds; set-point tasks, with `observe_correction_integral` | |
     | `last_action` | 4 | the last step's action (zeros after a reset), with `observe_last_action` | - |
+    | `gear_ratio_error` | 16 | the episode's relative error of each wound drum's ratio, G_hw / G - 1 (48 | - |
+    | | | in `bend_twist`; privileged, for a critic in training), with `observe_gear_ratio_error` | |
     | `cable_tensions` | n_cables | only with `observe_tensions` | N |
 
     ## Target
@@ -187,6 +204,8 @@ class UltraSpineEnv(gym.Env):
     target by however much the hardware's gear ratios are off.
     Optional `precision_worst` reward term (unweighted by default): the precision of the worse tip error in
     threshold units, which, unlike `precision`'s sum, rises along the success test's boundary.
+    Optional `gear_ratio_error` entry (`observe_gear_ratio_error`, off by default: +16 entries, 48 in
+    `bend_twist`): the episode's drawn hardware, privileged information for an asymmetric critic.
     v0 (package 0.2): first release.
     """
 
@@ -232,6 +251,7 @@ class UltraSpineEnv(gym.Env):
         self._integral = np.zeros(n_spindles)  # [rad s] correction_integral's state
         self._gate = integral_gate(c)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
+        self._sl_gear = s["gear_ratio_error"] if c.observe_gear_ratio_error else None
         self._error_scales = error_scales(c)
         self._inv_thresholds = (1.0 / c.success_orientation, 1.0 / c.success_position)
         qpos, qvel = self.plant.vertebra_state()
@@ -276,6 +296,8 @@ class UltraSpineEnv(gym.Env):
         self._last_action = self._zero_action
         self._integral = np.zeros(self.plant.n_spindles)
         self._write_target()
+        if self._sl_gear is not None:
+            self._obs_buffer[self._sl_gear] = gear_ratio_error_of(self.plant.hardware.G, self.design.actuation.G)
         no = [False] * self.plant.n_spindles
         obs, _, info = self._outcome(self._zero_action, no, no)
         return obs, info

@@ -105,6 +105,11 @@ class EnvConfig:
     observe_last_action: bool = spec(
         "append the last step's action (the clipped spindle speed commands; zeros after a reset)", default=False
     )
+    observe_gear_ratio_error: bool = spec(
+        "append the episode's relative gear ratio error of each wound drum (privileged: no sensor measures it; "
+        "for a critic during training, with an actor that does not see it)",
+        default=False,
+    )
 
     @property
     def is_tracking(self) -> bool:

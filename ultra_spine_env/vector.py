@@ -28,7 +28,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .env import error_scales, integral_gate, observation_structure_of, reset_episode
+from .env import error_scales, gear_ratio_error_of, integral_gate, observation_structure_of, reset_episode
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError
 from .physics import SpineBatch
@@ -147,6 +147,7 @@ class UltraSpineVectorEnv(VectorEnv):
         self._integral = np.zeros((N, self.n_spindles))  # [rad s] correction_integral's state
         self._gate = integral_gate(c)
         self._sl_last_action = s["last_action"] if c.observe_last_action else None
+        self._sl_gear = s["gear_ratio_error"] if c.observe_gear_ratio_error else None
         self._cubic = c.action_curve == "cubic"
         self._last_action = np.zeros((N, self.n_spindles))  # each env's last action (zeros after a reset)
         self._error_scales = error_scales(c)
@@ -217,6 +218,8 @@ class UltraSpineVectorEnv(VectorEnv):
             self.steps[i] = 0
             self._last_action[i] = 0.0
             self._integral[i] = 0.0
+            if self._sl_gear is not None:
+                self._obs[i, self._sl_gear] = gear_ratio_error_of(self.G_hw[i], self.design.actuation.G)
 
     def _check_actions(self, actions: Any) -> np.ndarray:
         a = np.asarray(actions)
