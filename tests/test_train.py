@@ -153,6 +153,7 @@ def test_ctrl_c_saves_the_model_and_resume_continues(tmp_path, interruptible_pop
         ("algo=dqn", "algo"),
         ("env_kwargs.randomization.gear_ratio_error=5", "gear_ratio_error"),
         ("policy_kwargs.net_arch=big", "net_arch"),
+        ("critic_only=[gear_ratio_error]", "critic_only.*algo 'ppo'"),  # SAC: no single critic of the obs
     ],
 )
 def test_bad_training_config_names_the_key(override, words):
@@ -308,6 +309,14 @@ def test_only_the_newest_replay_buffers_are_kept(tmp_path):
     buffers = sorted((run / "checkpoints").glob("model_replay_buffer_*_steps.pkl"))
     assert 1 <= len(buffers) <= KEEP_REPLAY_BUFFERS + 1  # + the final save's
     assert main(["--resume", str(run), "--total-timesteps", "600"]) == 0
+
+
+def test_critic_only_names_must_be_entries_of_the_observation():
+    with pytest.raises(ConfigError, match=r"critic_only.*\['gear_ratio_error'\].*observe_gear_ratio_error"):
+        load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("critic_only", ["gear_ratio_error"])])
+    cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend_asym.yaml")
+    assert cfg.critic_only == ("gear_ratio_error",)
+    assert cfg.to_file_dict()[cfg.env_id]["critic_only"] == ["gear_ratio_error"]  # YAML-safe
 
 
 def test_an_angle_action_mode_refuses_a_cubic_action_curve():

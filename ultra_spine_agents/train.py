@@ -83,6 +83,11 @@ class TrainConfig:
     )
     env_kwargs: dict = spec("keyword overrides of the env config (validated by the env)", default={})
     policy_kwargs: dict = spec("policy keyword arguments, e.g. net_arch", default={})
+    critic_only: tuple[str, ...] = spec(
+        "observation entries only the critic sees, e.g. [gear_ratio_error] (PPO: an asymmetric actor-critic, "
+        "ultra_spine_agents/policies.py; the actor's input has them zeroed)",
+        default=(),
+    )
     hyperparams: dict = spec("algorithm keyword arguments", default={})
     action_noise_std: float = spec("Gaussian action noise std (TD3)", lo=0.0, hi=1.0, default=0.0)
     eval_freq: int = spec("env steps between evaluations", lo=1, hi=1e9, default=10000)
@@ -178,6 +183,8 @@ class TrainConfig:
                 f"log_std_init must be a number in [-10, 2], got {log_std!r}", key="policy_kwargs.log_std_init"
             )
         env_cfg = load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+        if self.critic_only:
+            self._validate_critic_only(env_cfg)
         if self.action_mode != "speed" and env_cfg.action_curve != "linear":
             raise ConfigError(
                 f"action_mode {self.action_mode!r} drives the env's linear speed action; the env's action_curve is "
@@ -185,9 +192,33 @@ class TrainConfig:
                 key="env_kwargs.action_curve",
             )
 
+    def observation_structure(self, env_cfg=None):
+        """The observation layout of this run's env (`ObservationStructure`; no MuJoCo model is built)."""
+        from ultra_spine_env.env import design_of, observation_structure_of
+
+        env_cfg = env_cfg or load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)
+        return observation_structure_of(design_of(env_cfg), env_cfg)
+
+    def _validate_critic_only(self, env_cfg) -> None:
+        if self.algo != "ppo":
+            raise ConfigError(
+                f"critic_only needs an actor-critic with one critic over the observation: algo 'ppo', got "
+                f"{self.algo!r}",
+                key="critic_only",
+            )
+        structure = self.observation_structure(env_cfg)
+        missing = [name for name in self.critic_only if name not in structure]
+        if missing:
+            raise ConfigError(
+                f"critic_only names {missing}, not entries of this env's observation {list(structure.sizes())} "
+                "(an optional entry needs its observe_* switch in env_kwargs, e.g. observe_gear_ratio_error: true)",
+                key="critic_only",
+            )
+
     def to_file_dict(self) -> dict:
         """The YAML form: `{env_id: {...}}`."""
         body = dataclasses.asdict(self)
+        body["critic_only"] = list(body["critic_only"])
         env_id = body.pop("env_id")
         return {env_id: body}
 
@@ -435,8 +466,14 @@ def build_model(cfg: TrainConfig, n_envs: int | None = None, seed: int | None = 
         n = venv.action_space.shape[0]
         kwargs["action_noise"] = NormalActionNoise(np.zeros(n), cfg.action_noise_std * np.ones(n))
     policy_kwargs = dict(cfg.policy_kwargs)
+    policy = cfg.policy
+    if cfg.critic_only:
+        from ultra_spine_agents.policies import AsymmetricActorCriticPolicy, critic_only_indices
+
+        policy = AsymmetricActorCriticPolicy
+        policy_kwargs["critic_only"] = critic_only_indices(cfg.observation_structure(), cfg.critic_only)
     model = _algo_class(cfg.algo, update_threads(cfg))(
-        cfg.policy,
+        policy,
         venv,
         seed=seed,
         verbose=0,
