@@ -45,6 +45,16 @@ def test_the_actor_ignores_the_privileged_entries_and_the_critic_reads_them(trai
         value = [model.policy.predict_values(_t(o)) for o in (obs, other)]
     assert torch.equal(mean[0], mean[1])
     assert not torch.allclose(value[0], value[1])
+    actions = _t(np.full((len(obs), 4), 0.2))
+    with torch.no_grad():  # the update's path (evaluate_actions) and the rollouts' (forward)
+        (v0, logp0, _), (v1, logp1, _) = (model.policy.evaluate_actions(_t(o), actions) for o in (obs, other))
+        (a0, _, _), (a1, _, _) = (model.policy(_t(o), deterministic=True) for o in (obs, other))
+    assert torch.equal(logp0, logp1) and torch.equal(a0, a1) and not torch.allclose(v0, v1)
+    unknown = obs.copy()
+    unknown[:, sl] = np.nan  # at deployment nothing measures them
+    np.testing.assert_array_equal(
+        model.predict(unknown, deterministic=True)[0], model.predict(obs, deterministic=True)[0]
+    )
     changed = obs.copy()
     changed[:, sl.start - 1] += 3.0  # an entry the actor sees
     with torch.no_grad():
@@ -69,6 +79,17 @@ def test_masked_flatten_known_answer_and_bad_indices():
     np.testing.assert_array_equal(MaskedFlatten(space, [1, 3])(x).numpy(), [[0, 0, 2, 0, 4], [5, 0, 7, 0, 9]])
     with pytest.raises(ValueError, match=r"\[5\].*5 entries"):
         MaskedFlatten(space, [5])
+
+
+def test_the_policy_refuses_a_shared_or_custom_extractor():
+    from stable_baselines3.common.torch_layers import NatureCNN
+
+    space = gymnasium.spaces.Box(-1.0, 1.0, (5,))
+    action = gymnasium.spaces.Box(-1.0, 1.0, (2,))
+    with pytest.raises(ValueError, match="share_features_extractor"):
+        AsymmetricActorCriticPolicy(space, action, lambda _: 1e-3, critic_only=[4], share_features_extractor=True)
+    with pytest.raises(ValueError, match="features_extractor_class"):
+        AsymmetricActorCriticPolicy(space, action, lambda _: 1e-3, critic_only=[4], features_extractor_class=NatureCNN)
 
 
 def test_critic_only_indices_by_entry_name():

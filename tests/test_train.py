@@ -314,6 +314,8 @@ def test_only_the_newest_replay_buffers_are_kept(tmp_path):
 def test_critic_only_names_must_be_entries_of_the_observation():
     with pytest.raises(ConfigError, match=r"critic_only.*\['gear_ratio_error'\].*observe_gear_ratio_error"):
         load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("critic_only", ["gear_ratio_error"])])
+    with pytest.raises(ConfigError, match=r"env_kwargs.observe_gear_ratio_error.*critic_only"):
+        load_train_config(TRAIN_CONFIG_DIR / "ppo_bend_asym.yaml", [("critic_only", [])])  # the actor would see it
     cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend_asym.yaml")
     assert cfg.critic_only == ("gear_ratio_error",)
     assert cfg.to_file_dict()[cfg.env_id]["critic_only"] == ["gear_ratio_error"]  # YAML-safe

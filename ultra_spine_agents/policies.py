@@ -4,7 +4,7 @@ In training, the env can publish what the hardware cannot measure (the `gear_rat
 episode's drawn drum ratios). A critic that sees it can tell a hard episode from a badly played one, so
 its value, the baseline of PPO's advantages, no longer averages over hardware the policy cannot see. The
 actor is the deployed controller: its input has those entries zeroed, so it acts on what a real spine
-measures, and at deployment the entries may hold anything.
+measures, and at deployment the entries may hold anything (NaN included).
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import gymnasium as gym
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
 from stable_baselines3.common.preprocessing import get_flattened_obs_dim
-from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor, FlattenExtractor
 
 
 class MaskedFlatten(BaseFeaturesExtractor):
@@ -23,15 +23,16 @@ class MaskedFlatten(BaseFeaturesExtractor):
 
     def __init__(self, observation_space: gym.Space, hidden: Sequence[int]):
         super().__init__(observation_space, get_flattened_obs_dim(observation_space))
-        mask = torch.ones(self.features_dim)
+        keep = torch.ones(self.features_dim, dtype=torch.bool)
         bad = [i for i in hidden if not 0 <= i < self.features_dim]
         if bad:
             raise ValueError(f"masked indices {bad} are outside the observation's {self.features_dim} entries")
-        mask[list(hidden)] = 0.0
-        self.register_buffer("mask", mask, persistent=False)
+        keep[list(hidden)] = False
+        self.register_buffer("keep", keep, persistent=False)
 
     def forward(self, observations: torch.Tensor) -> torch.Tensor:
-        return torch.flatten(observations, start_dim=1) * self.mask
+        flat = torch.flatten(observations, start_dim=1)
+        return torch.where(self.keep, flat, torch.zeros((), dtype=flat.dtype))  # a NaN there is dropped too
 
 
 class AsymmetricActorCriticPolicy(ActorCriticPolicy):
@@ -45,9 +46,13 @@ class AsymmetricActorCriticPolicy(ActorCriticPolicy):
 
     def __init__(self, observation_space, action_space, lr_schedule, critic_only: Sequence[int] = (), **kwargs):
         self.critic_only = [int(i) for i in critic_only]
+        if kwargs.get("share_features_extractor", False):
+            raise ValueError("an asymmetric actor-critic has separate extractors: share_features_extractor=False")
+        if kwargs.get("features_extractor_class", FlattenExtractor) is not FlattenExtractor:
+            raise ValueError("an asymmetric actor-critic flattens the observation (features_extractor_class)")
         kwargs["share_features_extractor"] = False
         super().__init__(observation_space, action_space, lr_schedule, **kwargs)
-        # The actor's extractor has no parameters: swapping it leaves the optimiser's parameters as they are.
+        # Both extractors flatten, without parameters: swapping the actor's leaves the optimiser's as they are.
         self.pi_features_extractor = MaskedFlatten(observation_space, self.critic_only)
         self.features_extractor = self.pi_features_extractor
 

@@ -151,7 +151,8 @@ class UltraSpineEnv(gym.Env):
     | | | tip errors are within 3 success thresholds; set-point tasks, with `observe_correction_integral` | |
     | `last_action` | 4 | the last step's action (zeros after a reset), with `observe_last_action` | - |
     | `gear_ratio_error` | 16 | the episode's relative error of each wound drum's ratio, G_hw / G - 1 (48 | - |
-    | | | in `bend_twist`; privileged, for a critic in training), with `observe_gear_ratio_error` | |
+    | | | in `bend_twist`; privileged, for a critic in training; observation_noise lands on it too), | |
+    | | | with `observe_gear_ratio_error` | |
     | `cable_tensions` | n_cables | only with `observe_tensions` | N |
 
     ## Target
