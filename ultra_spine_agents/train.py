@@ -185,12 +185,13 @@ class TrainConfig:
         env_cfg = load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
         if self.critic_only:
             self._validate_critic_only(env_cfg)
-        if env_cfg.observe_gear_ratio_error and "gear_ratio_error" not in self.critic_only:
-            raise ConfigError(
-                "the env publishes the privileged gear_ratio_error entry, which no sensor of the spine measures; "
-                "list it in critic_only (PPO's critic alone sees it) or leave observe_gear_ratio_error off",
-                key="env_kwargs.observe_gear_ratio_error",
-            )
+        for name in env_cfg.privileged_entries:
+            if name not in self.critic_only:
+                raise ConfigError(
+                    f"the env publishes the privileged {name} entry, which no sensor of the spine measures; list it "
+                    f"in critic_only (PPO's critic alone sees it) or leave observe_{name} off",
+                    key=f"env_kwargs.observe_{name}",
+                )
         if self.action_mode != "speed" and env_cfg.action_curve != "linear":
             raise ConfigError(
                 f"action_mode {self.action_mode!r} drives the env's linear speed action; the env's action_curve is "

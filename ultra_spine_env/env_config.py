@@ -112,6 +112,12 @@ class EnvConfig:
     )
 
     @property
+    def privileged_entries(self) -> tuple[str, ...]:
+        """The observation entries this config publishes that no sensor of the spine measures (each switched on
+        by `observe_<name>`): for a critic in training, never for a deployed policy's input."""
+        return ("gear_ratio_error",) if self.observe_gear_ratio_error else ()
+
+    @property
     def is_tracking(self) -> bool:
         """True for the tasks that follow a reference (`track`, `track_twist`), False for set-points."""
         return self.task.startswith("track")
