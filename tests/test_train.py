@@ -12,7 +12,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-from ultra_spine_agents.train import TRAIN_CONFIG_DIR, checkpoints, load_train_config, main
+from ultra_spine_agents.train import (
+    TRAIN_CONFIG_DIR,
+    checkpoints,
+    load_train_config,
+    main,
+    read_train_config_data,
+)
 from ultra_spine_env.errors import CheckpointError, ConfigError
 
 REPO = Path(__file__).resolve().parent.parent
@@ -35,7 +41,7 @@ FAST = [
 
 
 def _fast_hyper(config: Path) -> list[str]:
-    algo = next(iter(yaml.safe_load(config.read_text()).values()))["algo"]
+    algo = next(iter(read_train_config_data(config).values()))["algo"]  # a base resolved
     if algo == "ppo":
         return [
             "--set",
@@ -326,3 +332,71 @@ def test_an_angle_action_mode_refuses_a_cubic_action_curve():
         load_train_config(TRAIN_CONFIG_DIR / "ppo_bend_feedback.yaml", [("env_kwargs.action_curve", "cubic")])
     cfg = load_train_config(TRAIN_CONFIG_DIR / "ppo_bend.yaml", [("env_kwargs.action_curve", "cubic")])
     assert cfg.env_kwargs["action_curve"] == "cubic"
+
+
+def test_a_config_with_a_base_holds_only_what_differs():
+    """ppo_bend_anneal names ppo_bend_worst as its base: the two differ in the three keys it sets."""
+    import dataclasses
+
+    worst = dataclasses.asdict(load_train_config("ppo_bend_worst"))
+    anneal = dataclasses.asdict(load_train_config("ppo_bend_anneal"))
+    assert {k for k in worst if worst[k] != anneal[k]} == {"n_timesteps", "lr_final", "max_minutes"}
+    assert (anneal["n_timesteps"], anneal["lr_final"], anneal["max_minutes"]) == (3_800_000, 0.05, 45)
+    assert "base" not in next(iter(read_train_config_data("ppo_bend_anneal").values()))
+
+
+def _write(path: Path, data: dict) -> Path:
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def test_a_base_merges_mappings_and_replaces_other_values(tmp_path):
+    _write(tmp_path / "parent.yaml", {"UltraSpine/Bend-v0": {"base": "ppo_bend_worst", "n_envs": 4}})
+    child = _write(
+        tmp_path / "child.yaml",
+        {
+            "UltraSpine/Bend-v0": {
+                "base": "parent",  # beside the file before configs/train/
+                "env_kwargs": {"reward": {"precision": 1.0}},
+                "policy_kwargs": {"net_arch": [64]},
+            }
+        },
+    )
+    cfg = load_train_config(child, [("seed", 7)])
+    assert cfg.env_kwargs["reward"] == {"precision_worst": 3.0, "precision": 1.0}  # merged
+    assert cfg.env_kwargs["randomization"] == {"gear_ratio_error": 0.15}  # kept from ppo_bend_worst
+    assert cfg.policy_kwargs["net_arch"] == [64]  # a list replaces
+    assert (cfg.n_envs, cfg.n_timesteps, cfg.seed) == (4, 6_000_000, 7)
+
+
+def test_a_bad_base_is_a_config_error_naming_it(tmp_path):
+    def check(body: dict, words: str, env: str = "UltraSpine/Bend-v0") -> None:
+        with pytest.raises(ConfigError, match=words) as err:
+            load_train_config(_write(tmp_path / "bad.yaml", {env: body}))
+        assert err.value.key == "base"
+
+    check({"base": "no_such_config"}, r"base 'no_such_config'.*not found.*ppo_bend_worst")
+    check({"base": 3}, r"base 3: expected a training config's name or path")
+    check(
+        {"base": "ppo_bend_worst"}, r"'UltraSpine/Bend-v0', not of 'UltraSpine/BendTwist-v0'", "UltraSpine/BendTwist-v0"
+    )
+    _write(tmp_path / "list.yaml", {"UltraSpine/Bend-v0": [1, 2]})
+    check({"base": "list"}, r"base 'list' \(.*list.yaml\) is not a training config")
+    _write(tmp_path / "a.yaml", {"UltraSpine/Bend-v0": {"base": "b"}})
+    _write(tmp_path / "b.yaml", {"UltraSpine/Bend-v0": {"base": "a"}})
+    with pytest.raises(ConfigError, match=r"cycle \(a -> b -> a\)"):
+        load_train_config(tmp_path / "a.yaml")
+
+
+def test_a_sweep_of_a_config_with_a_base_trains_the_resolved_config():
+    import argparse
+
+    from ultra_spine_agents.sweep import spec_from_args
+
+    args = argparse.Namespace(
+        config="ppo_bend_anneal", set=[], seeds="0", grid=["hyperparams.gamma=0.99"], search="grid", trials=0,
+        cpus_per_trial=1, max_failures=0,
+    )  # fmt: skip
+    spec = spec_from_args(args)
+    cfg = spec.train_config(spec.grid_points()[0], 0)
+    assert (cfg.n_timesteps, cfg.lr_final, cfg.env_kwargs["reward"]) == (3_800_000, 0.05, {"precision_worst": 3.0})

@@ -54,7 +54,6 @@ from typing import Any
 import numpy as np
 import yaml
 
-from ultra_spine_env.config import load_yaml
 from ultra_spine_env.errors import ConfigError
 
 from .runs import RunFolder
@@ -540,7 +539,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 
 def spec_from_args(args: argparse.Namespace) -> SweepSpec:
     """The sweep an `ultra-spine sweep` command line asks for, validated (ConfigError before anything runs)."""
-    from .train import parse_overrides, resolve_train_config
+    from .train import parse_overrides, read_train_config_data, resolve_train_config
 
     if args.config is None:
         raise ConfigError("give a training config (or --resume SWEEP_DIR)", key="config")
@@ -552,7 +551,7 @@ def spec_from_args(args: argparse.Namespace) -> SweepSpec:
         raise ConfigError("--trials is for --search optuna", key="--trials")
     spec = SweepSpec(
         config=str(path),
-        config_data=load_yaml(path),
+        config_data=read_train_config_data(path),
         sets=[list(kv) for kv in parse_overrides(args.set)],
         seeds=parse_seeds(args.seeds),
         dimensions=[parse_dimension(item) for item in args.grid],

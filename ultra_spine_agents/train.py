@@ -27,7 +27,7 @@ import yaml
 
 import ultra_spine_env
 from ultra_spine_env.config import from_mapping, load_yaml, spec
-from ultra_spine_env.env_config import load_env_config
+from ultra_spine_env.env_config import deep_merge, load_env_config
 from ultra_spine_env.errors import CheckpointError, ConfigError
 
 from .runs import RunFolder
@@ -353,13 +353,51 @@ def resolve_train_config(path_or_name: str | Path) -> Path:
     )
 
 
+def read_train_config_data(path: str | Path, _chain: tuple[Path, ...] = ()) -> Any:
+    """A training config file's contents (`{env_id: {...}}`) with its `base:` resolved: a config that names
+    another (`base: ppo_bend_worst`, a name under configs/train/ or a path beside the file) holds only what
+    differs; its settings are laid over the base's (mappings merge key by key, other values replace).
+
+    Raises:
+        ConfigError: a base that is not found, is not a name, has another env id, or leads back to the file.
+    """
+    path = resolve_train_config(path)
+    data = load_yaml(path)
+    if not (isinstance(data, Mapping) and len(data) == 1):
+        return data  # train_config_from_data says what is wrong
+    ((env_id, body),) = data.items()
+    if not (isinstance(body, Mapping) and "base" in body):
+        return data
+    base = body["base"]
+    if not isinstance(base, str) or not base:
+        raise ConfigError(f"base {base!r}: expected a training config's name or path", source=str(path), key="base")
+    chain = (*_chain, path.resolve())
+    beside = path.parent / (base if Path(base).suffix else f"{base}.yaml")
+    try:
+        base_path = resolve_train_config(beside if beside.is_file() else base)
+    except ConfigError as err:
+        raise ConfigError(f"base {base!r}: {err}", source=str(path), key="base") from None
+    if base_path.resolve() in chain:
+        names = " -> ".join(p.stem for p in (*chain, base_path))
+        raise ConfigError(f"base {base!r}: the configs' bases form a cycle ({names})", source=str(path), key="base")
+    base_data = read_train_config_data(base_path, chain)
+    if not (
+        isinstance(base_data, Mapping) and len(base_data) == 1 and isinstance(next(iter(base_data.values())), Mapping)
+    ):
+        raise ConfigError(f"base {base!r} ({base_path}) is not a training config", source=str(path), key="base")
+    ((base_id, base_body),) = base_data.items()
+    if base_id != env_id:
+        raise ConfigError(f"base {base!r} is a config of {base_id!r}, not of {env_id!r}", source=str(path), key="base")
+    return {env_id: deep_merge(base_body, {k: v for k, v in body.items() if k != "base"})}
+
+
 def load_train_config(
     path: str | Path = DEFAULT_CONFIG, overrides: Sequence[tuple[str, Any]] = (), **fields: Any
 ) -> TrainConfig:
-    """Load a training config file (`{env_id: {...}}`, a path or a name under configs/train/), apply
-    dotted overrides and field values."""
+    """Load a training config file (`{env_id: {...}}`, a path or a name under configs/train/, its `base:`
+    resolved), apply dotted overrides and field values."""
     path = resolve_train_config(path)
-    return train_config_from_data(load_yaml(path), overrides, source=str(path), **fields)
+    return train_config_from_data(read_train_config_data(path), overrides, source=str(path), **fields)
 
 
 def train_config_from_data(

@@ -123,11 +123,12 @@ class EnvConfig:
         return self.task.startswith("track")
 
 
-def _merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
+def deep_merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
+    """`base` with `overrides` laid over it: mappings merge key by key, anything else (lists too) replaces."""
     out = dict(base)
     for key, value in overrides.items():
         if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
-            out[key] = _merge(out[key], value)
+            out[key] = deep_merge(out[key], value)
         elif dataclasses.is_dataclass(value):
             out[key] = dataclasses.asdict(value)
         else:
@@ -140,6 +141,6 @@ def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvC
     path = resolve_config(path_or_name, "env")
     data = load_yaml(path)
     if isinstance(data, Mapping) and overrides:
-        data = _merge(data, overrides)
+        data = deep_merge(data, overrides)
     source = f"{path} (with overrides {sorted(overrides)})" if overrides else path
     return from_mapping(EnvConfig, data, source=source)
