@@ -1,21 +1,22 @@
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
-  n_timesteps: 6000000
+  n_timesteps: 3800000
   n_envs: 32
   normalize: true
   vec_env: native
-  env_threads: 1
+  env_threads: 0
   env_kwargs:
     randomization:
       gear_ratio_error: 0.15
     reward:
-      precision: 3.0
+      precision_worst: 3.0
   policy_kwargs:
     net_arch:
     - 256
     - 256
     log_std_init: -1.0
+  critic_only: []
   hyperparams:
     learning_rate: 0.0003
     n_steps: 128
@@ -34,7 +35,7 @@ UltraSpine/Bend-v0:
   action_mode: speed
   max_offset: 0.3
   lr_schedule: linear
-  lr_final: 0.1
-  max_minutes: 60.0
-  seed: 2
-  torch_threads: 1
+  lr_final: 0.05
+  max_minutes: 45.0
+  seed: 4
+  torch_threads: 0
