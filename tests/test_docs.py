@@ -1,4 +1,5 @@
-"""The README is a user guide of at most 15 kB, and the docs cite only files the repository has."""
+"""The README is a user guide of at most 15 kB that describes what `python train.py` runs, and the docs cite only
+files the repository has."""
 
 import re
 from pathlib import Path
@@ -11,6 +12,16 @@ DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
 
 def test_readme_is_at_most_15_kb():
     assert (REPO / "README.md").stat().st_size <= 15_000
+
+
+def test_the_readme_describes_the_config_python_train_py_runs():
+    from ultra_spine_agents.train import DEFAULT_CONFIG, load_train_config
+
+    intro = (REPO / "README.md").read_text().split("\n## ")[0]  # what a new user reads first
+    cfg = load_train_config(DEFAULT_CONFIG)
+    assert f"`configs/train/{DEFAULT_CONFIG.name}`" in intro
+    assert f"{cfg.max_minutes:g}-minute time box" in intro
+    assert f"runs/{DEFAULT_CONFIG.stem}_s0_<time>/evaluation.json" in intro
 
 
 @pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)

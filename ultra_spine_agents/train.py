@@ -34,7 +34,7 @@ from .runs import RunFolder
 
 #: The training configs of a checkout of the repository (like rl-baselines3-zoo's hyperparams/).
 TRAIN_CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs" / "train"
-DEFAULT_CONFIG = TRAIN_CONFIG_DIR / "ppo_bend.yaml"
+DEFAULT_CONFIG = TRAIN_CONFIG_DIR / "ppo_bend_anneal.yaml"
 ALGOS = ("sac", "ppo", "td3", "sbx_sac")
 #: The algorithms of SBX (SB3's JAX version, the `sbx` extra): theirs by name after the prefix.
 SBX_ALGOS = {"sbx_sac": "SAC"}
@@ -840,7 +840,7 @@ def _caused_by_ctrl_c(err: BaseException) -> bool:
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="train.py", description="Train a controller for the ULTRA Spine with SB3.")
-    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="configs/train/<name>.yaml (default: ppo_bend)")
+    p.add_argument("--config", default=str(DEFAULT_CONFIG), help="configs/train/<name>.yaml (default: ppo_bend_anneal)")
     p.add_argument("--total-timesteps", type=int, default=None, help="override n_timesteps")
     p.add_argument("--seed", type=int, default=None)
     p.add_argument("--n-envs", type=int, default=None)
