@@ -21,6 +21,7 @@ def test_the_readme_describes_the_config_python_train_py_runs():
     cfg = load_train_config(DEFAULT_CONFIG)
     assert f"`configs/train/{DEFAULT_CONFIG.name}`" in intro
     assert f"{cfg.max_minutes:g}-minute time box" in intro
+    assert f"{cfg.n_timesteps / 1e6:g} M steps" in intro
     assert f"runs/{DEFAULT_CONFIG.stem}_s0_<time>/evaluation.json" in intro
 
 

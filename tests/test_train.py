@@ -375,7 +375,7 @@ def test_a_bad_base_is_a_config_error_naming_it(tmp_path):
             load_train_config(_write(tmp_path / "bad.yaml", {env: body}))
         assert err.value.key == "base"
 
-    check({"base": "no_such_config"}, r"base 'no_such_config'.*not found.*ppo_bend_worst")
+    check({"base": "no_such_config"}, r"base 'no_such_config': no such training config \(looked for .*ppo_bend_worst")
     check({"base": 3}, r"base 3: expected a training config's name or path")
     check(
         {"base": "ppo_bend_worst"}, r"'UltraSpine/Bend-v0', not of 'UltraSpine/BendTwist-v0'", "UltraSpine/BendTwist-v0"
@@ -400,3 +400,32 @@ def test_a_sweep_of_a_config_with_a_base_trains_the_resolved_config():
     spec = spec_from_args(args)
     cfg = spec.train_config(spec.grid_points()[0], 0)
     assert (cfg.n_timesteps, cfg.lr_final, cfg.env_kwargs["reward"]) == (3_800_000, 0.05, {"precision_worst": 3.0})
+
+
+def test_a_base_path_is_relative_to_the_config_not_to_the_working_directory(tmp_path, monkeypatch):
+    (tmp_path / "other").mkdir()
+    (tmp_path / "sub").mkdir()
+    _write(tmp_path / "other" / "parent.yaml", {"UltraSpine/Bend-v0": {"base": "ppo_bend_worst", "n_envs": 4}})
+    child = _write(tmp_path / "sub" / "child.yaml", {"UltraSpine/Bend-v0": {"base": "../other/parent.yaml"}})
+    monkeypatch.chdir(tmp_path / "sub")
+    assert load_train_config(child).n_envs == 4
+    wrong = _write(tmp_path / "sub" / "wrong.yaml", {"UltraSpine/Bend-v0": {"base": "other/parent.yaml"}})
+    monkeypatch.chdir(tmp_path)  # other/parent.yaml exists from here, but not beside wrong.yaml
+    with pytest.raises(ConfigError, match=r"no such training config \(looked for .*sub/other/parent.yaml"):
+        load_train_config(wrong)
+
+
+def test_an_error_in_a_base_names_the_chain_of_configs(tmp_path):
+    _write(tmp_path / "typo.yaml", {"UltraSpine/Bend-v0": {"base": "ppo_bend_worst", "n_envz": 3}})
+    child = _write(tmp_path / "child.yaml", {"UltraSpine/Bend-v0": {"base": "typo"}})
+    with pytest.raises(ConfigError, match=r"child.yaml \(base: typo.yaml -> ppo_bend_worst.yaml\).*n_envz"):
+        load_train_config(child)
+
+
+def test_the_shipped_bend_is_what_the_default_config_trains_with_seed_4():
+    """python train.py --seed 4 retrains the shipped `bend`: its config.yml is the default config, resolved."""
+    from ultra_spine_agents.runs import PRETRAINED_DIR
+    from ultra_spine_agents.train import DEFAULT_CONFIG, train_config_from_data
+
+    shipped = train_config_from_data(yaml.safe_load((PRETRAINED_DIR / "bend" / "config.yml").read_text()))
+    assert shipped == load_train_config(DEFAULT_CONFIG, seed=4)

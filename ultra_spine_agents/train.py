@@ -353,34 +353,47 @@ def resolve_train_config(path_or_name: str | Path) -> Path:
     )
 
 
-def read_train_config_data(path: str | Path, _chain: tuple[Path, ...] = ()) -> Any:
-    """A training config file's contents (`{env_id: {...}}`) with its `base:` resolved: a config that names
-    another (`base: ppo_bend_worst`, a name under configs/train/ or a path beside the file) holds only what
-    differs; its settings are laid over the base's (mappings merge key by key, other values replace).
+def _base_path(path: Path, base: str) -> Path:
+    """Where the config at `path` finds its `base`: a path (with a folder or a suffix) relative to the
+    config's folder; a bare name beside the config, then under configs/train/.
 
     Raises:
-        ConfigError: a base that is not found, is not a name, has another env id, or leads back to the file.
+        ConfigError: no such file.
     """
-    path = resolve_train_config(path)
+    as_path = Path(base)
+    if as_path.is_absolute() or as_path.parent != Path(".") or as_path.suffix:
+        tried = [path.parent / as_path]
+    else:
+        tried = [path.parent / f"{base}.yaml", TRAIN_CONFIG_DIR / f"{base}.yaml"]
+    for candidate in tried:
+        if candidate.is_file():
+            return candidate
+    names = sorted(q.stem for q in TRAIN_CONFIG_DIR.glob("*.yaml")) if TRAIN_CONFIG_DIR.is_dir() else []
+    raise ConfigError(
+        f"base {base!r}: no such training config (looked for {', '.join(map(str, dict.fromkeys(tried)))}; "
+        f"the names in {TRAIN_CONFIG_DIR}: {names or 'none'})",
+        source=str(path),
+        key="base",
+    )
+
+
+def _read_with_bases(path: Path, chain: tuple[Path, ...] = ()) -> tuple[Any, list[Path]]:
+    """(a config file's contents with its `base:` resolved, the bases it went through, nearest first)."""
     data = load_yaml(path)
     if not (isinstance(data, Mapping) and len(data) == 1):
-        return data  # train_config_from_data says what is wrong
+        return data, []  # train_config_from_data says what is wrong
     ((env_id, body),) = data.items()
     if not (isinstance(body, Mapping) and "base" in body):
-        return data
+        return data, []
     base = body["base"]
     if not isinstance(base, str) or not base:
         raise ConfigError(f"base {base!r}: expected a training config's name or path", source=str(path), key="base")
-    chain = (*_chain, path.resolve())
-    beside = path.parent / (base if Path(base).suffix else f"{base}.yaml")
-    try:
-        base_path = resolve_train_config(beside if beside.is_file() else base)
-    except ConfigError as err:
-        raise ConfigError(f"base {base!r}: {err}", source=str(path), key="base") from None
+    chain = (*chain, path.resolve())
+    base_path = _base_path(path, base)
     if base_path.resolve() in chain:
         names = " -> ".join(p.stem for p in (*chain, base_path))
         raise ConfigError(f"base {base!r}: the configs' bases form a cycle ({names})", source=str(path), key="base")
-    base_data = read_train_config_data(base_path, chain)
+    base_data, bases = _read_with_bases(base_path, chain)
     if not (
         isinstance(base_data, Mapping) and len(base_data) == 1 and isinstance(next(iter(base_data.values())), Mapping)
     ):
@@ -388,7 +401,20 @@ def read_train_config_data(path: str | Path, _chain: tuple[Path, ...] = ()) -> A
     ((base_id, base_body),) = base_data.items()
     if base_id != env_id:
         raise ConfigError(f"base {base!r} is a config of {base_id!r}, not of {env_id!r}", source=str(path), key="base")
-    return {env_id: deep_merge(base_body, {k: v for k, v in body.items() if k != "base"})}
+    merged = {env_id: deep_merge(base_body, {k: v for k, v in body.items() if k != "base"})}
+    return merged, [base_path, *bases]
+
+
+def read_train_config_data(path: str | Path) -> Any:
+    """A training config file's contents (`{env_id: {...}}`) with its `base:` resolved: a config that names
+    another of the same env id (`base: ppo_bend_worst`) holds only what differs; its settings are laid over
+    the base's (mappings merge key by key, other values replace). A bare name is looked for beside the
+    file, then under configs/train/; a path (`base: ../other.yaml`) is relative to the file's folder.
+
+    Raises:
+        ConfigError: a base that is not found, is not a name, has another env id, or leads back to the file.
+    """
+    return _read_with_bases(resolve_train_config(path))[0]
 
 
 def load_train_config(
@@ -397,7 +423,9 @@ def load_train_config(
     """Load a training config file (`{env_id: {...}}`, a path or a name under configs/train/, its `base:`
     resolved), apply dotted overrides and field values."""
     path = resolve_train_config(path)
-    return train_config_from_data(read_train_config_data(path), overrides, source=str(path), **fields)
+    data, bases = _read_with_bases(path)
+    source = f"{path} (base: {' -> '.join(b.name for b in bases)})" if bases else str(path)
+    return train_config_from_data(data, overrides, source=source, **fields)
 
 
 def train_config_from_data(

@@ -5,6 +5,5 @@
 UltraSpine/Bend-v0:
   base: ppo_bend_worst      # everything else as there
   n_timesteps: 3800000
-  lr_schedule: linear       # to 0.05 of the learning rate at n_timesteps
-  lr_final: 0.05
+  lr_final: 0.05            # the linear schedule ends at 0.05 of the learning rate
   max_minutes: 45           # time box (the schedule ends first here)

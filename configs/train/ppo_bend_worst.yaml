@@ -2,6 +2,8 @@
 # sum (reward.precision). With the gear ratios off, four spindles cannot null both tip errors; the sum's
 # optimum can leave one error just outside its threshold with the other well inside (the misses of the
 # earlier studies: 5-7 mm with 10-16 mrad). The worse error's term rises along the success test's boundary.
+# The base of ppo_bend_anneal (python train.py's default and the shipped bend) and ppo_bend_asym: a change
+# here changes them.
 UltraSpine/Bend-v0:
   algo: ppo
   policy: MlpPolicy
