@@ -333,6 +333,11 @@ def parse_overrides(pairs: Sequence[str]) -> list[tuple[str, Any]]:
     return out
 
 
+def train_config_names() -> list[str]:
+    """The names of the configs under configs/train/ (none outside a checkout)."""
+    return sorted(q.stem for q in TRAIN_CONFIG_DIR.glob("*.yaml")) if TRAIN_CONFIG_DIR.is_dir() else []
+
+
 def resolve_train_config(path_or_name: str | Path) -> Path:
     """A training config's path: the file itself, or `configs/train/<name>.yaml` of the checkout.
 
@@ -345,7 +350,7 @@ def resolve_train_config(path_or_name: str | Path) -> Path:
     candidate = TRAIN_CONFIG_DIR / (p.name if p.suffix else f"{p.name}.yaml")
     if p.parent == Path(".") and candidate.is_file():
         return candidate
-    names = sorted(q.stem for q in TRAIN_CONFIG_DIR.glob("*.yaml")) if TRAIN_CONFIG_DIR.is_dir() else []
+    names = train_config_names()
     raise ConfigError(
         f"training config {str(path_or_name)!r} not found (a YAML file, or one of the names in "
         f"{TRAIN_CONFIG_DIR}: {names or 'none: this is not a checkout of the repository'})",
@@ -368,7 +373,7 @@ def _base_path(path: Path, base: str) -> Path:
     for candidate in tried:
         if candidate.is_file():
             return candidate
-    names = sorted(q.stem for q in TRAIN_CONFIG_DIR.glob("*.yaml")) if TRAIN_CONFIG_DIR.is_dir() else []
+    names = train_config_names()
     raise ConfigError(
         f"base {base!r}: no such training config (looked for {', '.join(map(str, dict.fromkeys(tried)))}; "
         f"the names in {TRAIN_CONFIG_DIR}: {names or 'none'})",
