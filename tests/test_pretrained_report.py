@@ -2,7 +2,7 @@
 
 import json
 
-from ultra_spine_agents.pretrained_report import TRACKING_PROFILES, evaluation_args, report_jobs
+from ultra_spine_agents.pretrained_report import TRACKING_PROFILES, evaluation_args, merge_tables, report_jobs
 
 
 def test_tracking_policies_are_also_evaluated_on_the_bend_and_return_profile(tmp_path):
@@ -25,3 +25,11 @@ def test_reports_record_a_shipped_policy_relative_to_the_package(tmp_path):
     assert portable_policy_path(resolve_policy("bend")) == "ultra_spine_agents/pretrained/bend/model.zip"
     own = tmp_path / "run" / "model.zip"
     assert portable_policy_path(own) == str(own)  # anything else as given
+
+
+def test_only_some_policies_replaces_their_tables_and_keeps_the_others():
+    existing = "### bend: B\n\nold bend\n\n### track: T\n\ntrack table\n"
+    merged = merge_tables(existing, {"bend: B": "### bend: B\n\nnew bend\n", "new: N": "### new: N\n\nn\n"})
+    assert merged == "### bend: B\n\nnew bend\n\n### track: T\n\ntrack table\n\n### new: N\n\nn\n"
+    assert merge_tables("", {"a: A": "### a: A\n\nx\n"}) == "### a: A\n\nx\n"  # a full run: its own tables
+    assert merge_tables(merged, {}) == merged  # read back unchanged

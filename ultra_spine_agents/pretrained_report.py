@@ -7,7 +7,8 @@ policy and the baselines of its task (set-points: ik_open_loop, ik_feedback, ik_
 oracle's row; tracking: ik_open_loop, i.e. feed-forward IK along the reference, and ik_feedback) on the
 same held-out episodes, with the hardware mismatch it was trained for (its config's randomization; the
 reward weights of training do not matter to an evaluation), and writes per policy the JSON and the
-error plot into --out-dir and all tables into <out-dir>/pretrained.md. A tracking policy is evaluated twice:
+error plot into --out-dir and all tables into <out-dir>/pretrained.md (with --only, the named
+policies' tables replace theirs there and the others stay). A tracking policy is evaluated twice:
 on its config's references (random by default) and on the bend-and-return profile (`TRACKING_PROFILES`),
 the second into pretrained_<name>_bend_and_return.{json,png}.
 """
@@ -61,14 +62,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--out-dir", default="docs/images")
-    p.add_argument("--only", default=None, help="comma list of shipped policy names (default: all)")
+    p.add_argument(
+        "--only",
+        default=None,
+        help="comma list of shipped policy names (default: all); their tables replace theirs in pretrained.md",
+    )
     args = p.parse_args(argv)
     out = Path(args.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     from ultra_spine_agents.evaluate import format_table
 
     names = args.only.split(",") if args.only else shipped_policies()
-    rc, tables = 0, []
+    rc, tables = 0, {}
     for name in names:
         for profile in report_jobs(name):
             env_id, stem, cli_args = evaluation_args(name, args.episodes, args.workers, out, profile)
@@ -76,9 +81,21 @@ def main(argv: list[str] | None = None) -> int:
             print(f"\n### {title}\n", flush=True)
             rc |= cli_main(cli_args)
             report = json.loads((out / f"{stem}.json").read_text())
-            tables.append(f"### {title}\n\n{format_table(report)}\n")
-    (out / "pretrained.md").write_text("\n".join(tables))
+            tables[title] = f"### {title}\n\n{format_table(report)}\n"
+    md = out / "pretrained.md"
+    kept = md.read_text() if args.only and md.is_file() else ""  # --only replaces its own tables, keeps the rest
+    md.write_text(merge_tables(kept, tables))
     return rc
+
+
+def merge_tables(existing: str, tables: dict[str, str]) -> str:
+    """pretrained.md's text: the `### title` sections of `existing` in their order, each replaced by the
+    section of the same title in `tables`, then the sections of `tables` it did not have."""
+    sections = {}
+    for chunk in existing.split("### ")[1:]:
+        sections[chunk.split("\n", 1)[0]] = "### " + chunk.rstrip("\n") + "\n"
+    sections.update(tables)
+    return "\n".join(sections.values())
 
 
 if __name__ == "__main__":
