@@ -33,3 +33,5 @@ def test_only_some_policies_replaces_their_tables_and_keeps_the_others():
     assert merged == "### bend: B\n\nnew bend\n\n### track: T\n\ntrack table\n\n### new: N\n\nn\n"
     assert merge_tables("", {"a: A": "### a: A\n\nx\n"}) == "### a: A\n\nx\n"  # a full run: its own tables
     assert merge_tables(merged, {}) == merged  # read back unchanged
+    inline = "### a: A\n\nx ### not a heading\n"
+    assert merge_tables(inline, {}) == inline  # only a line's start opens a section

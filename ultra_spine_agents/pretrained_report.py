@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from pathlib import Path
 
 from ultra_spine_agents.cli import main as cli_main
@@ -92,7 +93,7 @@ def merge_tables(existing: str, tables: dict[str, str]) -> str:
     """pretrained.md's text: the `### title` sections of `existing` in their order, each replaced by the
     section of the same title in `tables`, then the sections of `tables` it did not have."""
     sections = {}
-    for chunk in existing.split("### ")[1:]:
+    for chunk in re.split(r"(?m)^### ", existing)[1:]:  # a heading starts a line
         sections[chunk.split("\n", 1)[0]] = "### " + chunk.rstrip("\n") + "\n"
     sections.update(tables)
     return "\n".join(sections.values())

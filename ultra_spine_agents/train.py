@@ -369,13 +369,13 @@ def _base_path(path: Path, base: str) -> Path:
     if as_path.is_absolute() or as_path.parent != Path(".") or as_path.suffix:
         tried = [path.parent / as_path]
     else:
-        tried = [path.parent / f"{base}.yaml", TRAIN_CONFIG_DIR / f"{base}.yaml"]
+        tried = list(dict.fromkeys([path.parent / f"{base}.yaml", TRAIN_CONFIG_DIR / f"{base}.yaml"]))  # may be one
     for candidate in tried:
         if candidate.is_file():
             return candidate
     names = train_config_names()
     raise ConfigError(
-        f"base {base!r}: no such training config (looked for {', '.join(map(str, dict.fromkeys(tried)))}; "
+        f"base {base!r}: no such training config (looked for {', '.join(map(str, tried))}; "
         f"the names in {TRAIN_CONFIG_DIR}: {names or 'none'})",
         source=str(path),
         key="base",
