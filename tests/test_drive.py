@@ -10,8 +10,8 @@ import yaml
 
 import ultra_spine_env  # noqa: F401
 from ultra_spine_env.config import CONFIG_DIR
-from ultra_spine_env.motor import PeriodDrive
-from ultra_spine_env.plant import SpineDesign
+from ultra_spine_env.design import SpineDesign
+from ultra_spine_env.motor import Drive
 
 ENV = "UltraSpine/Bend-v2"
 
@@ -32,7 +32,7 @@ def strong_drums(tmp_path):
 def _record_timesteps(monkeypatch):
     """Every timestep's load torque [N m] and spindle motion of the drive, as (tau (n, s), dphi (n, s))."""
     seen = []
-    call = PeriodDrive.__call__
+    call = Drive.__call__
 
     def recorded(self, k):
         tau = self.X * np.matmul(self.T[:, None, :], self.G)[:, 0]
@@ -40,7 +40,7 @@ def _record_timesteps(monkeypatch):
         call(self, k)
         seen.append((tau, self.phi - before))
 
-    monkeypatch.setattr(PeriodDrive, "__call__", recorded)
+    monkeypatch.setattr(Drive, "__call__", recorded)
     return seen
 
 
@@ -71,7 +71,7 @@ def test_an_actuation_delay_shifts_the_spindles_by_whole_timesteps():
     _, _, _, _, first = late.step(a)
     np.testing.assert_array_equal(first["spindle_angles"], 0.0)  # nothing yet
     _, _, _, _, second = late.step(a)
-    h = plant._h
+    h = plant.h
     np.testing.assert_allclose(second["spindle_angles"], a.astype(float) * 2 * h, rtol=1e-12)  # 2 of 5 timesteps
     _, _, _, _, ref = plain.step(a)
     np.testing.assert_allclose(ref["spindle_angles"], a.astype(float) * 5 * h, rtol=1e-12)

@@ -33,8 +33,8 @@ def test_spaces_and_registration(env):
     size = 87 if "Track" in env.spec.id else 75  # 4 x 13 vertebrae, 4 + 3 + 4, 6 + 6 errors; a preview: 12 more
     assert env.observation_space.dtype == np.float32 and env.observation_space.shape == (size,)
     assert env.unwrapped.observation_structure.size == size
-    assert env.spec.max_episode_steps == 250
-    assert env.unwrapped.dt == pytest.approx(0.02)
+    assert env.spec.max_episode_steps is None  # no TimeLimit: the task ends its episodes itself
+    assert env.unwrapped.task.episode_steps == 250 and env.unwrapped.dt == pytest.approx(0.02)
 
 
 def test_reward_is_the_sum_of_its_terms_and_obs_are_fresh(env):
@@ -304,7 +304,7 @@ def test_correction_integral_sums_the_spindle_correction_over_the_gated_steps():
         inside = info["tip_orientation_error"] < 3 * 0.02 and info["tip_position_error"] < 3 * 0.005
         gated[inside] = True
         if inside:  # the correction of this step's error, times the control period [s]
-            error = u.task.tip_errors(*u.plant.tip_poses())[2][0]  # rotation vector, position
+            error = u.task.quantities(*u.plant.reading().tip_pose, u.core.state.steps)["tip_errors"][0]
             expected += (u.task.correction_map[0] @ error) * dt
         np.testing.assert_allclose(obs[s["correction_integral"]], expected, rtol=1e-5, atol=1e-7)  # float32
     assert gated == [True, True]  # both branches ran: outside the gate (on the way) and inside it
@@ -379,3 +379,25 @@ def test_cubic_action_curve_turns_a_spindle_at_the_cube_of_the_action():
         np.testing.assert_array_equal(info_c["spindle_angles"], info_l["spindle_angles"])
     with pytest.raises(ConfigError, match="action_curve"):
         gym.make("UltraSpine/Bend-v2", action_curve="square")
+
+
+def test_the_task_owns_the_episodes_length_in_both_faces():
+    """One owner: the env config's episode_duration, through the task; the single env truncates itself (no TimeLimit
+    wrapper) and the vector env at the same step; gym.make's max_episode_steps can only shorten it."""
+    from ultra_spine_env.vector import UltraSpineVectorEnv
+
+    env = gym.make("UltraSpine/Bend-v2", episode_duration=0.2)  # 10 control periods
+    venv = UltraSpineVectorEnv(2, "bend", episode_duration=0.2)
+    env.reset(seed=0)
+    venv.reset(seed=0)
+    a = np.zeros(4, np.float32)
+    for k in range(10):
+        _, _, terminated, truncated, _ = env.step(a)
+        _, _, vterminated, vtruncated, _ = venv.step(np.zeros((2, 4), np.float32))
+        assert truncated == (k == 9) and not terminated
+        assert vtruncated.tolist() == [k == 9] * 2 and not vterminated.any()
+    short = gym.make("UltraSpine/Bend-v2", max_episode_steps=3)
+    short.reset(seed=0)
+    assert [short.step(a)[3] for _ in range(3)] == [False, False, True]
+    with pytest.raises(ConfigError, match="track.duration is now episode_duration"):
+        gym.make("UltraSpine/Track-v2", track={"duration": 4.0})

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import ultra_spine_env
-from ultra_spine_env.core import INFO_KEYS, info_keys_markdown
+from ultra_spine_env.info import INFO_KEYS, info_keys_markdown
 from ultra_spine_env.vector import UltraSpineVectorEnv
 
 DOC = (Path(__file__).resolve().parent.parent / "docs" / "environments.md").read_text()

@@ -6,11 +6,10 @@ import numpy as np
 import pytest
 
 import ultra_spine_env  # noqa: F401  (registers the ids)
-from ultra_spine_env.geometry import pose_family
 from ultra_spine_env.physics import SpinePhysics
-from ultra_spine_env.rotations import exp_map
+from ultra_spine_env.rotations import exp_map, log_map, mat_to_quat_batch, quat_error_matrix
 from ultra_spine_env.statics import ForwardStatics, InverseStatics, _exp_rows
-from ultra_spine_env.tasks import pose_error, pose_errors
+from ultra_spine_env.tasks import tip_errors
 
 
 @pytest.mark.parametrize("cable_model", ["segmented", "routed"])
@@ -74,14 +73,20 @@ def test_advance_is_the_plain_loop_bit_for_bit(env_id):
         np.testing.assert_array_equal(ph.cable_tensions(), ref.cable_tensions())
 
 
-def test_pose_errors_equal_pose_error():
+def test_tip_errors_through_quaternions_equal_the_log_map_of_the_rotation_matrices():
+    """The tip errors (quaternions, elementwise) against the plain computation: the rotation vector of R_ref R_tip^T
+    (`log_map`) and the centroids' difference, for two references each, near and far (up to pi)."""
     rng = np.random.default_rng(2)
-    for _ in range(50):
-        R, p = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
-        R2, p2 = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
-        R3, p3 = pose_family(5, 0.075, 0.2, *rng.uniform(-0.2, 0.2, 3))
-        refs = (np.stack([R2[-1], R3[-1]]), np.stack([p2[-1], p3[-1]]), [p2[-1].tolist(), p3[-1].tolist()])
-        for (angle, dist, vec), (Rr, pr) in zip(pose_errors(R[-1], p[-1], refs), ((R2, p2), (R3, p3))):
-            a, d, rotvec, dpos = pose_error(R[-1], p[-1], Rr[-1], pr[-1])
-            assert vec == rotvec.tolist() + dpos.tolist()  # bit for bit: they enter the observation
-            assert angle == pytest.approx(a, rel=1e-15, abs=1e-18) and dist == pytest.approx(d, rel=1e-15)
+    for scale in (1e-9, 1e-4, 0.3, 3.0):
+        R_tip = exp_map(rng.standard_normal((6, 3)))
+        R_ref = np.einsum("nkij,njl->nkil", exp_map(scale * rng.standard_normal((6, 2, 3))), R_tip)
+        p_tip, p_ref = rng.standard_normal((6, 3)), rng.standard_normal((6, 2, 3))
+        E = quat_error_matrix(mat_to_quat_batch(R_ref))
+        rot, pos, errors, f_rot, f_pos = tip_errors(mat_to_quat_batch(R_tip), p_tip, E, p_ref)
+        for i in range(6):
+            for k, (angle, dist) in enumerate(((rot, pos), (f_rot, f_pos))):
+                rotvec = log_map(R_ref[i, k] @ R_tip[i].T)
+                np.testing.assert_allclose(np.linalg.norm(rotvec), angle[i], rtol=1e-9, atol=1e-12)
+                assert dist[i] == pytest.approx(np.linalg.norm(p_ref[i, k] - p_tip[i]), rel=1e-15)
+            np.testing.assert_allclose(errors[i, :3], log_map(R_ref[i, 0] @ R_tip[i].T), rtol=1e-9, atol=1e-12)
+            np.testing.assert_array_equal(errors[i, 3:], p_ref[i, 0] - p_tip[i])

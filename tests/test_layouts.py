@@ -16,8 +16,8 @@ from ultra_spine_agents.paper.layouts import (
 )
 from ultra_spine_agents.paper.report import markdown_layouts
 from ultra_spine_env.config import load_spine_config
+from ultra_spine_env.design import SpineDesign
 from ultra_spine_env.errors import ForwardStaticsError
-from ultra_spine_env.plant import SpineDesign
 
 
 @pytest.fixture(scope="module")

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import ultra_spine_env
-from ultra_spine_env.core import INFO_KEYS
+from ultra_spine_env.info import INFO_KEYS
 from ultra_spine_env.vector import UltraSpineVectorEnv
 
 RANDOM = {

@@ -95,6 +95,7 @@ _ACTUATION = {
 }
 _ENV = {
     "observe_scaled_errors": {"delete"},
+    "episode_duration": {"delete"},  # 5 s
     "workspace.theta_max": {"zero"},  # a task of twist alone
     "workspace.psi_max": {"zero"},  # a task of bending alone
     "reward.*": {"delete", "zero"},  # a term left out

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 import ultra_spine_env  # noqa: F401
-from ultra_spine_env.rotations import log_map
+from ultra_spine_env.rotations import mat_to_quat
 
 TRACK_IDS = ["UltraSpine/Track-v2", "UltraSpine/TrackTwist-v2"]
 
@@ -35,7 +35,9 @@ def test_reference_poses_are_the_reachable_poses_of_the_reference():
     for k in (0, 13, 40, 77, 131, 250):
         phi, (R, p) = d.reachable_pose(t.ref_theta[0, k])
         assert np.linalg.norm(p[-1] - t.refs_p[0, k, 0]) < 5e-4
-        assert np.linalg.norm(log_map(R[-1] @ t.refs_R[0, k, 0].T)) < 1e-3
+        q_ref = mat_to_quat(R[-1])  # the reachable pose's tip: its error against the reference is the rotation
+        e = t.refs_E[0, k, 0] @ q_ref
+        assert 2 * np.arctan2(np.linalg.norm(e[1:]), abs(e[0])) < 1e-3
         np.testing.assert_allclose(t.ref_phi[0, k], phi, atol=5e-3)
 
 

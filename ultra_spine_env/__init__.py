@@ -42,9 +42,7 @@ ENV_IDS = {
         ("TrackTwist", "track_twist"),
     )
 }
-#: 5 s of simulated time at the 20 ms control period.
-MAX_EPISODE_STEPS = 250
-
+# No max_episode_steps: the task truncates its episodes itself (the env config's episode_duration, 5 s).
 for _id, _config in ENV_IDS.items():
     if _id not in registry:
         register(
@@ -52,7 +50,6 @@ for _id, _config in ENV_IDS.items():
             entry_point="ultra_spine_env.env:UltraSpineEnv",
             vector_entry_point="ultra_spine_env.vector:UltraSpineVectorEnv",
             kwargs={"config": _config},
-            max_episode_steps=MAX_EPISODE_STEPS,
         )
 
 

@@ -40,8 +40,8 @@ def _np_minimum_into(x: np.ndarray, bound: Any, out: np.ndarray) -> np.ndarray:
     return np.minimum(x, bound, out=out)
 
 
-def _np_any(x: Any) -> Any:
-    return x.any()
+def _np_any(x: Any) -> bool:
+    return np.count_nonzero(x) != 0  # numpy's quickest "any" on small arrays
 
 
 #: numpy, under the namespace's names (`is_numpy` tells the backends apart).
@@ -62,6 +62,8 @@ NUMPY = SimpleNamespace(
     sqrt=np.sqrt,
     sin=np.sin,
     arccos=np.arccos,
+    arctan2=np.arctan2,
+    copysign=np.copysign,
     exp=np.exp,
     tanh=np.tanh,
     clip=np.clip,
@@ -72,6 +74,7 @@ NUMPY = SimpleNamespace(
     reshape=np.reshape,
     arange=np.arange,
     zeros=np.zeros,
+    empty=np.empty,
     ones=np.ones,
     full=np.full,
     asarray=_np_asarray,  # no copy where none is needed
@@ -98,7 +101,8 @@ class TorchNamespace:
         self.torch = t = torch
         self.device = t.device(device)
         self.float32, self.float64, self.int64, self.bool = t.float32, t.float64, t.int64, t.bool
-        self.abs, self.sqrt, self.sin, self.arccos = t.abs, t.sqrt, t.sin, t.arccos
+        self.abs, self.sqrt, self.sin, self.arccos, self.arctan2 = t.abs, t.sqrt, t.sin, t.arccos, t.atan2
+        self.copysign = t.copysign
         self.exp, self.tanh, self.swapaxes, self.reshape = t.exp, t.tanh, t.swapaxes, t.reshape
 
     def _dtype(self, dtype: Any) -> Any:
@@ -162,6 +166,9 @@ class TorchNamespace:
 
     def zeros(self, shape, dtype=np.float64):
         return self.torch.zeros(shape, dtype=self._dtype(dtype), device=self.device)
+
+    def empty(self, shape, dtype=np.float64):
+        return self.torch.empty(shape, dtype=self._dtype(dtype), device=self.device)
 
     def ones(self, shape, dtype=np.float64):
         return self.torch.ones(shape, dtype=self._dtype(dtype), device=self.device)

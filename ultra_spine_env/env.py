@@ -7,7 +7,6 @@ of the same step.
 from __future__ import annotations
 
 import atexit
-import math
 import os
 import sys
 import weakref
@@ -17,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .core import SpineStep
+from .core import SpineStep, check_actions
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError, DisplayError
 
@@ -84,9 +83,10 @@ class UltraSpineEnv(gym.Env):
     e_rot < success_orientation and e_pos < success_position.
 
     ## Episode end
-    `terminated` when the physics diverges (non-finite state or a MuJoCo instability warning;
-    `info["diverged"]`) or a cable's tension exceeds the spine's `tension_limit`
-    (`info["overload"]`); truncation by the registered time limit (5 s: 250 steps of 20 ms).
+    The task decides both (`Task.terminated`, `Task.truncated`): `terminated` when the physics diverges
+    (a non-finite or huge state; `info["diverged"]`) or a cable's tension exceeds the spine's `tension_limit`
+    (`info["overload"]`); `truncated` at the episode's length, the env config's `episode_duration` (5 s: 250
+    steps of 20 ms). `gym.make(id, max_episode_steps=k)` adds Gymnasium's TimeLimit, which can only shorten it.
 
     ## Arguments
     `config`: an env config name (shipped with the package: `bend`, `bend_twist`) or a path; any key
@@ -170,9 +170,14 @@ class UltraSpineEnv(gym.Env):
         return self.plant.phi[0].copy()
 
     @property
+    def steps(self) -> int:
+        """Control steps since the episode's reset."""
+        return int(self.core.state.steps[0])
+
+    @property
     def target(self) -> np.ndarray:
         """The episode's target (theta_x, theta_y, psi) [rad per gap] (a reference's value now)."""
-        return self.task.current([0])[0][0].copy()
+        return self.task.current([0], self.core.state.steps[[0]])[0][0].copy()
 
     def sample_target(self, rng: np.random.Generator | None = None) -> np.ndarray:
         """A target (theta_x, theta_y, psi) [rad per gap] of the task's workspace."""
@@ -189,30 +194,14 @@ class UltraSpineEnv(gym.Env):
         obs, info = self.core.reset([0], options)
         if self.render_mode == "human":
             self._show()
-        return obs[0], info
-
-    def _check_action(self, action: Any) -> np.ndarray:
-        """The action as a (1, n_spindles) float64 batch clipped to [-1, 1]; ValueError for a bad dtype, shape or
-        entry."""
-        a = np.asarray(action)
-        if a.dtype.kind not in "fiu":
-            raise ValueError(f"action dtype must be a real number type (float or int, cast to float64), got {a.dtype}")
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        values = a.tolist()  # exact doubles of the entries (one action: Python is quicker than numpy here)
-        if not all(map(math.isfinite, values)):
-            bad = [i for i, v in enumerate(values) if not math.isfinite(v)]
-            raise ValueError(f"action entries {bad} are not finite: {[float(v) for v in values]}")
-        return np.array([[-1.0 if v < -1.0 else 1.0 if v > 1.0 else float(v) for v in values]])
+        return obs[0], one_env(info)
 
     def step(self, action: Any):
-        a = self._check_action(action)
-        core = self.core
-        at_limit, stalled = core.advance(a)
-        obs, reward, info = core.outcome(None, a, at_limit, stalled)
+        a = check_actions(action, self.action_space.shape)
+        r = self.core.step(a[None])
         if self.render_mode == "human":
             self._show()
-        return obs[0], reward, info["diverged"] or info["overload"], False, info
+        return r.obs[0], r.reward.item(), bool(r.terminated[0]), bool(r.truncated[0]), one_env(r.info)
 
     def render(self):
         """The frame of `render_mode="rgb_array"` (480 x 640 x 3 uint8); None for the other modes (the viewer of
@@ -223,7 +212,7 @@ class UltraSpineEnv(gym.Env):
             self._renderer = open_renderer(self.physics.model)
             self._camera = framing_camera()
         self._renderer.update_scene(self.physics.data, camera=self._camera)
-        add_target_ghost(self._renderer.scene, *self.task.target_pose(0), self.design.spine_cfg)
+        add_target_ghost(self._renderer.scene, *self.task.target_pose(0, self.steps), self.design.spine_cfg)
         return self._renderer.render()
 
     def _show(self) -> None:
@@ -258,7 +247,7 @@ class UltraSpineEnv(gym.Env):
             framing_camera(self._viewer.cam)
         with self._viewer.lock():
             self._viewer.user_scn.ngeom = 0
-            add_target_ghost(self._viewer.user_scn, *self.task.target_pose(0), self.design.spine_cfg)
+            add_target_ghost(self._viewer.user_scn, *self.task.target_pose(0, self.steps), self.design.spine_cfg)
         self._viewer.sync()
 
     def close(self):
@@ -270,6 +259,12 @@ class UltraSpineEnv(gym.Env):
             for thread in self._viewer_threads:
                 thread.join(timeout=10.0)
             self._viewer = None
+
+
+def one_env(info: dict[str, Any]) -> dict[str, Any]:
+    """A batch of one's info (arrays over one spine) as one env's: Python numbers for the per-spine numbers, (k,)
+    arrays for the per-spine vectors."""
+    return {k: v.item() if v.ndim == 1 else v[0] for k, v in info.items()}
 
 
 def _close_at_exit(ref: weakref.ref) -> None:

@@ -9,6 +9,8 @@ from pathlib import Path
 from typing import Any
 
 from .config import from_mapping, load_yaml, resolve_config, spec
+from .errors import ConfigError
+from .tasks import TASKS
 
 
 @dataclass(frozen=True)
@@ -28,7 +30,6 @@ class TrackConfig:
         choices=("random", "bend_and_return"),
         default="random",
     )
-    duration: float = spec("the reference's length, the episode's [s]", lo=0.0, lo_open=True, hi=600.0, default=5.0)
     waypoints: int = spec("waypoints of a random reference", lo=1, hi=100, default=2)
     bend_amplitude: float = spec("largest theta_x of bend_and_return [rad per gap]", lo=0.0, hi=0.26, default=0.12)
     max_speed_fraction: float = spec(
@@ -81,9 +82,7 @@ class EnvConfig:
     spine: str = spec("spine config name or path (configs/spine)")
     cable_model: str = spec("cable model", choices=("segmented", "routed"))
     layout: str = spec("actuation layout name or path (configs/actuation)")
-    task: str = spec(
-        "the task: a set-point or a reference to follow", choices=("bend", "bend_twist", "track", "track_twist")
-    )
+    task: str = spec("the task: a set-point or a reference to follow (tasks.TASKS)", choices=tuple(TASKS))
     control_dt: float = spec("control period [s]", lo=0.0, lo_open=True, hi=1.0)
     start: str = spec("default reset start", choices=("neutral", "ik"))
     observe_tensions: bool = spec("append cable tensions [N] to the observation")
@@ -94,6 +93,13 @@ class EnvConfig:
     success_position: float = spec("success threshold on the tip position error [m]", lo=0.0, lo_open=True, hi=1.0)
     reward: dict = spec("weight of each reward term, by name (the task's registered terms; >= 0)")
     randomization: Randomization = spec("hardware mismatch and randomisation")
+    episode_duration: float = spec(
+        "the episode's length [s], at which the task truncates it (a tracking task's reference spans it)",
+        lo=0.0,
+        lo_open=True,
+        hi=600.0,
+        default=5.0,
+    )
     track: TrackConfig = spec("the reference of the tracking tasks", default=TrackConfig())
     observe_scaled_errors: bool = spec(
         "append the tip errors in units of the success thresholds, through tanh (fine near the target)", default=False
@@ -173,4 +179,10 @@ def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvC
     if isinstance(data, Mapping) and overrides:
         data = deep_merge(data, overrides)
     source = f"{path} (with overrides {sorted(overrides)})" if overrides else path
+    if isinstance(data, Mapping) and isinstance(data.get("track"), Mapping) and "duration" in data["track"]:
+        raise ConfigError(
+            "track.duration is now episode_duration (the task owns the episode's length; a reference spans it)",
+            source=str(source),
+            key="track.duration",
+        )
     return from_mapping(EnvConfig, data, source=source)

@@ -25,6 +25,7 @@ import numpy as np
 
 from .config import spec
 from .errors import ConfigError
+from .kernels import free_timestep
 
 
 @dataclass(frozen=True)
@@ -89,8 +90,9 @@ class Motor:
         return (w_max if w > w_max else -w_max if w < -w_max else w), False
 
 
-class PeriodDrive:
-    """The spindles of a batch of spines through one control period, turned at every timestep.
+class Drive:
+    """The spindles of a batch of spines, turned at every timestep of a control period; one per batch, its arrays
+    allocated once (`start` begins a period, each call is a timestep).
 
     At timestep k the cables' tensions T_k give each spindle's load torque tau_k = X sum_c G[c, s] T_k,c; the
     motor turns it at the commanded speed as far as tau_k allows (`Motor.speed`: the current limit and the
@@ -99,34 +101,48 @@ class PeriodDrive:
     (an actuation delay): from `command` to `later` at timestep `switch` (per spine).
 
     While every spindle turns freely (its load below `Motor.free_torque`, far from its travel's ends) a timestep
-    costs one matrix product and a comparison; otherwise the motor's law runs for every spindle of the batch.
-    Either way a spindle's increments are the same numbers, so a spine's bits do not depend on the others.
+    costs one matrix product, a comparison and the rest lengths' increment; otherwise the motor's law runs for
+    every spindle of the batch. Either way a spindle's increments are the same numbers, so a spine's bits do
+    not depend on the others.
 
     Args:
         motor: the drive of every spindle.
         tensions, rest: the batch's arrays (n, n_cables) the physics reads and writes (views).
-        phi: spindle angles at the period's start (n, n_spindles) [rad].
-        command: commanded speeds (n, n_spindles) [rad/s]; later, switch: the command from timestep `switch` on.
-        G: the spines' coupling matrices (n, n_cables, n_spindles); X: the drum radius [m].
-        travel: (n_spindles, 2) [rad]; h: the timestep [s]; steps: timesteps in the period.
+        G: the spines' coupling matrices (n, n_cables, n_spindles) (a view of their hardware's); X: the drum
+            radius [m].
+        travel: (n_spindles, 2) [rad]; h: the timestep [s]; steps: timesteps in a period.
+        wind: the batch's winding rates [m/s] (-d rest / dt; for the eyelets' friction), or None.
+
+    Attributes:
+        phi: the spindle angles (n, n_spindles) [rad], the drive's own (written at a reset by the plant).
+        stalled: (n, n_spindles) bool: the motor stalled at some timestep of the last period.
     """
 
-    def __init__(self, motor, tensions, rest, phi, command, G, X, travel, h, steps, later=None, switch=None, wind=None):
-        self.motor, self.T, self.rest, self.G, self.X, self.h = motor, tensions, rest, G, X, h
-        self.wind = wind  # the batch's winding rates [m/s] (-d rest / dt; for the eyelets' friction), or None
+    def __init__(self, motor, tensions, rest, G, X, travel, h, steps, wind=None):
+        self.motor, self.T, self.rest, self.G, self.X, self.h, self.steps = motor, tensions, rest, G, X, h, steps
+        self.wind = wind
         self.lo, self.hi = travel[:, 0], travel[:, 1]
-        self.phi = phi.copy()
-        self.command = command
-        self.later, self.switch = later, switch
-        self.stalled = np.zeros(phi.shape, bool)
+        n, n_s = G.shape[0], G.shape[2]
+        self.phi = np.zeros((n, n_s))
+        self.stalled = np.zeros((n, n_s), bool)
+        self._T3 = tensions[:, None, :]  # (n, 1, n_cables), a view
+        # No command (|w| <= max_speed) meets the speed-torque line below the current limit: a spindle turns freely
+        # while its load along its motion is below max_torque (held spindles have no motion, so no load along it).
+        self._limit_only = motor.stall_torque * (1.0 - motor.max_speed / motor.no_load_speed) >= motor.max_torque
+        self._limit = np.full((n, n_s), motor.max_torque)  # [N m] the bound of every spindle then
+        self.command = self.later = self.switch = None
+
+    def start(self, command: np.ndarray, later: np.ndarray | None = None, switch: np.ndarray | None = None) -> None:
+        """Begin a period: commanded speeds (n, n_spindles) [rad/s], and `later` from timestep `switch` (n,) on."""
+        self.command, self.later, self.switch = command, later, switch
+        self.stalled[:] = False
         self._set(command)
-        self.steps = steps
         self._first_event(0)
         first = self.first_event
         # A command switched at one timestep for the whole batch (one delay for every spine) is taken on there,
         # turning freely on: the motor's law takes over only from a switch that differs between spines.
         self.switch_at = None
-        if switch is not None and (switch < steps).any():
+        if switch is not None and np.count_nonzero(switch < self.steps):
             if (switch == switch[0]).all():
                 self.switch_at = int(switch[0])
             else:
@@ -138,6 +154,10 @@ class PeriodDrive:
         """The first timestep from `k` on at which a spindle may reach its travel's end turning freely (a
         conservative bound: the motor's law takes over from there)."""
         dphi, phi = self.dphi, self.phi
+        end = phi + (self.steps - k + 1) * dphi  # a timestep's margin over the count below
+        if not np.count_nonzero((end > self.hi) | (end < self.lo)):
+            self.first_event = self.steps
+            return
         with np.errstate(divide="ignore", invalid="ignore"):
             room = np.where(dphi > 0, (self.hi - phi) / dphi, np.where(dphi < 0, (self.lo - phi) / dphi, np.inf))
         soonest = room.min()
@@ -146,10 +166,10 @@ class PeriodDrive:
     def _set(self, command: np.ndarray) -> None:
         """Turning freely at `command`: the angle and rest-length increments of a timestep, and the torque
         bound per spindle (its load torque, signed along its motion, times X G)."""
-        self.dphi = command * self.h
-        self.drest = -self.X * np.matmul(self.G, self.dphi[..., None])[..., 0]
+        self.dphi = dphi = command * self.h
+        self.drest = (self.G @ dphi[..., None])[..., 0] * -self.X
         self.GsX = self.G * (self.X * np.sign(command))[:, None, :]
-        self.free = self.motor.free_torque(command)
+        self.free = self._limit if self._limit_only else self.motor.free_torque(command)
         if self.wind is not None:
             self.wind[:] = self.drest / -self.h
 
@@ -162,18 +182,20 @@ class PeriodDrive:
                 self._set(self.later)
                 self._first_event(k)
         if not self.full:
-            if k < self.first_event:
-                along = np.matmul(self.T[:, None, :], self.GsX)[:, 0]
-                if not (along >= self.free).any():
-                    self.rest += self.drest
-                    self.phi += self.dphi
-                    return
+            # Each spindle's load torque along its motion, X sum_c T_c G[c, s] sign(command_s), against its bound.
+            if k < self.first_event and free_timestep(self.T, self.GsX, self.free, self.rest, self.drest, self.phi,
+                                                      self.dphi):  # fmt: skip
+                return
             self.full = True
+        self._full_step(k)
+
+    def _full_step(self, k: int) -> None:
+        """Timestep k through the motor's law: speed against the load, stall, travel."""
         if self.switch is None:
             command = self.command
         else:
             command = np.where((k >= self.switch)[:, None], self.later, self.command)
-        tau = self.X * np.matmul(self.T[:, None, :], self.G)[:, 0]
+        tau = self.X * np.matmul(self._T3, self.G)[:, 0]
         w, stalled = self.motor.speed_batch(command, tau)
         self.stalled |= stalled
         dphi = w * self.h
@@ -182,7 +204,7 @@ class PeriodDrive:
         dphi = np.where(high, self.hi - self.phi, np.where(low, self.lo - self.phi, dphi))
         drest = -self.X * np.matmul(self.G, dphi[..., None])[..., 0]
         self.rest += drest
-        self.phi = np.where(high, self.hi, np.where(low, self.lo, moved))
+        self.phi[:] = np.where(high, self.hi, np.where(low, self.lo, moved))
         if self.wind is not None:
             self.wind[:] = drest / -self.h
 

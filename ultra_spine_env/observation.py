@@ -12,15 +12,28 @@ from typing import Any
 
 
 @dataclass(frozen=True)
+class Carry:
+    """State an observation entry carries over from one step to the next (a history, an integral), both pure:
+    `start(q)` its value after a reset, `advance(q, before)` its value after a step from its value before it
+    (arrays over the step's spines). The step keeps the values in its memory (`core.EpisodeState.memory`),
+    hands the one before a step to `advance`, and stores the new one after the step (`core.SpineStep`)."""
+
+    start: Callable[[Any], Any]
+    advance: Callable[[Any, Any], Any]
+
+
+@dataclass(frozen=True)
 class Entry:
     """One named part of the observation vector, and how a step writes it.
 
     Attributes:
         name, size, unit, doc: the layout.
-        value: its value at a step, (n, size), from the step's `StepQuantities` (`ultra_spine_env.core`); with
-            `span` k > 1, the values of this entry and the k - 1 after it, end to end (written at once), and
-            those have no value of their own.
+        value: its value at a step, (n, size), from the step's `StepQuantities` (`ultra_spine_env.quantities`);
+            with `span` k > 1, the values of this entry and the k - 1 after it, end to end (written at once), and
+            those have no value of their own. Reading a value never changes state.
         per_episode: constant along an episode: written at the reset only.
+        carry: the state this entry carries from step to step (`Carry`), whose value after the step its `value`
+            reads as `q.carried[name]`.
     """
 
     name: str
@@ -30,6 +43,7 @@ class Entry:
     value: Callable[[Any], Any] | None = field(default=None, compare=False, repr=False)
     per_episode: bool = field(default=False, compare=False)
     span: int = field(default=1, compare=False)
+    carry: Carry | None = field(default=None, compare=False, repr=False)
 
 
 class ObservationStructure:

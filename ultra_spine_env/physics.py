@@ -32,13 +32,18 @@ import mujoco
 import numpy as np
 
 from .config import SpineConfig
+from .kernels import cable_law
 from .model import SpineModel, build_model, site_name
 from .rotations import mat_to_quat, quat_to_mat
 
-#: MuJoCo's bound on a valid position or velocity (mjMAXVAL).
-_MAX_VALUE = 1e10
-#: numpy's max as a bare ufunc call (the cable law runs at every timestep on small arrays).
+#: MuJoCo's bound on a valid position or velocity (mjMAXVAL): larger is diverged, on every backend.
+MAX_VALUE = 1e10
+#: [N] the cable law's largest spring force (no sane state comes near): twice it stays below MAX_VALUE.
+KS_MAX = MAX_VALUE / 4.0
+#: numpy's max as a bare ufunc call.
 _largest = np.maximum.reduce
+#: MuJoCo's warnings of a bad position and velocity (`SpineBatch.diverged`).
+_BADQPOS, _BADQVEL = int(mujoco.mjtWarning.mjWARN_BADQPOS), int(mujoco.mjtWarning.mjWARN_BADQVEL)
 #: [m/s] the sliding speed over which an eyelet's friction builds up (the capstan law's tanh): a cable at rest
 #: takes the frictionless tensions; at 1 mm/s through an eyelet (a spindle winding at 0.1 rad/s) 99.99 % of the
 #: capstan factor.
@@ -83,17 +88,23 @@ class SpineBatch:
         self._check_layout()
         t0, a0, q0, v0 = self.tendon_ids[0, 0], self.actuator_ids[0, 0], self.qpos_adr[0, 0], self.qvel_adr[0, 0]
         n_t = len(names)
-        self._pieces = spine.pieces is not None
+        #: the routed cables are modelled piece by piece between eyelets (for the eyelets' friction)
+        self.has_pieces = spine.pieces is not None
+        self.n_eyelets = 0
         tendon_L = d.ten_length[t0 : t0 + N * n_t].reshape(N, n_t)  # [m]
         tendon_V = d.ten_velocity[t0 : t0 + N * n_t].reshape(N, n_t)  # [m/s]
         self.ctrl = d.ctrl[a0 : a0 + N * n_t].reshape(N, n_t)
         self._bias_b = m.actuator_biasprm[a0 : a0 + N * n_t, 2].reshape(N, n_t)
-        if self._pieces:
+        if self.has_pieces:
             self._init_pieces(spine, tendon_L, tendon_V)
         else:
             self.L, self.V = tendon_L, tendon_V  # cable lengths [m] and their rates [m/s]
         self.qpos = d.qpos[q0 : q0 + N * (n_vert - 1) * 7].reshape(N, n_vert - 1, 7)
         self.qvel = d.qvel[v0 : v0 + N * (n_vert - 1) * 6].reshape(N, n_vert - 1, 6)
+        self._qpos_flat, self._qvel_flat = self.qpos.reshape(N, -1), self.qvel.reshape(N, -1)  # views
+        self._bad_counts = (d.warning[_BADQPOS], d.warning[_BADQVEL])  # MuJoCo's own counters (live views)
+        self._bad_seen = 0  # their sum at the last look (`diverged`)
+        self._diverged = np.zeros(N, bool)
         b0 = self.body_ids[0, 0]
         self.xmat = d.xmat[b0 : b0 + N * n_vert].reshape(N, n_vert, 3, 3)
         self.xpos = d.xpos[b0 : b0 + N * n_vert].reshape(N, n_vert, 3)
@@ -104,21 +115,17 @@ class SpineBatch:
         self._implicit = m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER
         # [N] tensions at the last evaluation of the law: with Euler, MuJoCo's ctrl itself (the actuators' gain
         # is -1: ctrl T pulls with T); the implicit integrators' ctrl also carries the damping's bias.
-        self.T = np.zeros((N, n_c)) if self._implicit or self._pieces else self.ctrl
+        self.T = np.zeros((N, n_c)) if self._implicit or self.has_pieces else self.ctrl
         #: [N] the tension at each cable's spindle end (the spring end's, T, raised or lowered by the eyelets'
         #: friction): what the spindle's motor holds.
-        self.T_drum = self._T_drum if self._pieces else self.T
-        if self._pieces and self._implicit:
+        self.T_drum = self._T_drum if self.has_pieces else self.T
+        if self.has_pieces and self._implicit:
             raise ValueError("eyelet friction needs the euler integrator (the pieces' damping is not implicit)")
-        self._s = np.empty((N, n_c))
-        self._ks = np.empty((N, n_c))
-        self._active = np.empty((N, n_c), bool)
-        self._b_eff = np.empty((N, n_c))
         self.default_mass = m.body_mass[self.body_ids[0]].copy()
         self.default_inertia = m.body_inertia[self.body_ids[0]].copy()
-        self._spine_of_body = np.full(m.nbody, -1)
+        self.spine_of_body = np.full(m.nbody, -1)
         for k in range(N):
-            self._spine_of_body[self.body_ids[k]] = k
+            self.spine_of_body[self.body_ids[k]] = k
         self._qpos0 = m.qpos0[q0 : q0 + N * (n_vert - 1) * 7].reshape(N, n_vert - 1, 7).copy()
         # (qpos, qvel) whose position and velocity stages are in `data` (see `advance`), or None.
         self._staged: tuple[bytes, bytes] | None = None
@@ -182,37 +189,18 @@ class SpineBatch:
     # --- the cable law ---
     def apply_cable_law(self) -> None:
         """Evaluate the cable law (module docstring) at the current position/velocity stage and rest lengths,
-        for every spine: the tensions into `T`, and the actuators' ctrl that applies them. `advance` and
-        `forward` call it; an integrator of one's own calls it at each stage."""
-        if self._pieces:
+        for every spine: the tensions into `T`, and the actuators' ctrl that applies them (`kernels.cable_law`,
+        one compiled loop over the batch; the eyelets' capstan law after it). `advance` and `forward` call it; an
+        integrator of one's own calls it at each stage."""
+        if self.has_pieces:
             np.matmul(self.Lp, self._Sp, out=self.L)
             np.matmul(self.Vp, self._Sp, out=self.V)
-        s, ks, T, V = self._s, self._ks, self.T, self.V
-        np.subtract(self.L, self.rest, out=s)
-        np.maximum(s, 0.0, out=s)
-        np.multiply(s, self.K, out=ks)  # spring force, 0 when slack
-        np.multiply(V, self.b, out=T)  # damping force
-        if self._implicit:
-            # The damping is active (its derivative b) where |b dL/dt| < K s; elsewhere the clip holds it.
-            b_eff = self._b_eff
-            np.less(np.abs(T), ks, out=self._active)
-            np.multiply(self.b, self._active, out=b_eff)
-            np.negative(b_eff, out=self._bias_b)
-        T += ks
-        np.maximum(T, 0.0, out=T)
-        ks *= 2.0
-        np.minimum(T, ks, out=T)
-        ctrl = self.ctrl  # T itself with Euler
-        if self._pieces:
+        cable_law(self.L, self.V, self.rest, self.K, self.b, self.T, self._bias_b, self.ctrl, KS_MAX, self._implicit)
+        if self.has_pieces:
+            ctrl = self.ctrl
             self._capstan(ctrl)
-            bad = not _largest(ctrl, axis=None) < _MAX_VALUE  # the pieces' tensions, >= 0
-        elif self._implicit:
-            np.subtract(T, self._b_eff * V, out=ctrl)  # force = -ctrl - b_eff dL/dt = -T
-            bad = not _largest(np.abs(ctrl), axis=None) < _MAX_VALUE
-        else:
-            bad = not _largest(T, axis=None) < _MAX_VALUE  # T >= 0 (NaN compares False)
-        if bad:  # a diverged spine: MuJoCo would zero every spine's ctrl
-            ctrl[~(np.abs(ctrl) < _MAX_VALUE)] = 0.0
+            if not _largest(ctrl, axis=None) < MAX_VALUE:  # the pieces' tensions, >= 0: a diverged spine's
+                ctrl[~(np.abs(ctrl) < MAX_VALUE)] = 0.0  # MuJoCo would zero every spine's ctrl
 
     def _capstan(self, ctrl: np.ndarray) -> None:
         """The pieces' tensions from the spring ends' (`T`), into `ctrl`: over each eyelet, with wrap angle theta
@@ -279,21 +267,34 @@ class SpineBatch:
         d = self.data
         self._staged = (d.qpos.tobytes(), d.qvel.tobytes())
 
+    def reset_spine(self, k: int) -> None:
+        """Put spine k back to the model's upright pose, at rest (rest lengths kept; no forward pass)."""
+        self.qpos[k] = self._qpos0[k]
+        self.qvel[k] = 0.0
+        self._diverged[k] = False
+        v0 = self.qvel_adr[k, 0]
+        self.data.qacc_warmstart[v0 : v0 + self.qvel[k].size] = 0.0
+        self.invalidate()
+
     def invalidate(self) -> None:
         """Forget the staged position stage (after a change of the model or the state from outside)."""
         self._staged = None
 
     def diverged(self) -> np.ndarray:
-        """(N,) bool: spines whose position or velocity is non-finite or huge."""
-        q = _largest(np.abs(self.qpos.reshape(self.n, -1)), axis=1)
-        v = _largest(np.abs(self.qvel.reshape(self.n, -1)), axis=1)
-        return ~((q < _MAX_VALUE) & (v < _MAX_VALUE))  # NaN compares False: diverged
+        """(N,) bool: spines whose position or velocity is non-finite or huge (above `MAX_VALUE`).
 
-    def any_diverged(self) -> bool:
-        """Whether any spine of the batch diverged (`diverged`, in four numpy calls: a batch of one's test)."""
-        return not (
-            _largest(np.abs(self.qpos), axis=None) < _MAX_VALUE and _largest(np.abs(self.qvel), axis=None) < _MAX_VALUE
-        )
+        MuJoCo checks every position and velocity against the same bound at each timestep's first stage and
+        counts what it finds (its BADQPOS and BADQVEL warnings): while its counts stand still, no spine has
+        diverged since the last look, and the spines' own check is skipped (a diverged spine stays so until
+        `SpinePhysics.reset`)."""
+        bad_qpos, bad_qvel = self._bad_counts
+        seen = bad_qpos.number + bad_qvel.number
+        if seen != self._bad_seen:
+            self._bad_seen = seen
+            q = _largest(np.abs(self._qpos_flat), axis=1)
+            v = _largest(np.abs(self._qvel_flat), axis=1)
+            self._diverged = ~((q < MAX_VALUE) & (v < MAX_VALUE))  # NaN compares False: diverged
+        return self._diverged.copy()
 
     def tip_poses(self) -> tuple[np.ndarray, np.ndarray]:
         """Rotations (N, 3, 3) and centroids (N, 3) [m] of every spine's top vertebra (views, world frame)."""
@@ -304,7 +305,7 @@ class SpineBatch:
         d = self.data
         out = np.zeros(self.n, bool)
         if d.ncon:
-            out[self._spine_of_body[self.model.geom_bodyid[d.contact.geom1[: d.ncon]]]] = True
+            out[self.spine_of_body[self.model.geom_bodyid[d.contact.geom1[: d.ncon]]]] = True
         return out
 
 
@@ -484,11 +485,7 @@ class SpinePhysics:
     def reset(self, forward: bool = True) -> None:
         """Put this spine back to the model's upright pose, at rest (rest lengths kept); then a forward
         pass, unless `forward=False` (for a caller that sets the state and runs one itself)."""
-        self._qpos[:] = self.batch._qpos0[self.index]
-        self._qvel[:] = 0.0
-        v0 = self.qvel_adr[0]
-        self.data.qacc_warmstart[v0 : v0 + self._qvel.size] = 0.0
-        self.batch.invalidate()
+        self.batch.reset_spine(self.index)
         if forward:
             self.forward()
 

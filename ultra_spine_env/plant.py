@@ -1,252 +1,107 @@
-"""The plant: the spine as hardware, apart from any task.
+"""The plant: N spines as hardware, apart from any task, behind one declared interface.
 
-- `SpineDesign`: the nominal robot (spine config, cable model, spindle layout) with its statics and
-  actuation, and no MuJoCo: what a model-based controller knows. Cheap to share: controllers,
-  wrappers and envs built for the same config use one object (`design_of`).
-- `Plant`: N spines of a design in MuJoCo (N = 1 for one env), each with its episode's hardware (gear
-  ratios, springs, masses drawn from the randomisation, `Hardware`), its spindles and their drive. It
-  owns the spindle angles and every reading of the physical state, over a leading batch axis; tasks
-  read it, never MuJoCo.
+- `Plant`: the protocol every backend implements (a test checks both): resets (host), a control period's
+  advance, the readings of the state (`PlantReading`), the drawn `Hardware`.
+- `MujocoPlant`: the C engine's. N spines over `threads` MuJoCo models (`SpineBatch`, several spines each),
+  advanced on a thread each, MuJoCo releasing the GIL; the spindles' drive (`motor.Drive`, one per model,
+  allocated once) at every timestep; every per-spine array with a leading axis N.
+- MuJoCo Warp's is `warp_plant.WarpPlant` (the `warp` extra).
 
-Data flows one way: config -> geometry -> model -> physics -> plant -> task -> env.
+The nominal robot is `design.SpineDesign`; the drawn one `hardware.Hardware` (`hardware.draw`,
+`hardware.start_state`). Data flows one way: config -> design -> hardware -> plant -> task -> env.
 """
 
 from __future__ import annotations
 
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
-from .actuation import Actuation, ActuationLayout, load_layout
-from .config import SpineConfig, load_spine_config
-from .env_config import EnvConfig, Randomization
-from .errors import ConfigError, ForwardStaticsError, InfeasibleStatics
-from .geometry import pose_family
-from .motor import PeriodDrive
+from .design import SpineDesign
+from .env_config import Randomization
+from .hardware import Hardware, draw, start_state
+from .motor import Drive
 from .physics import SpineBatch, SpinePhysics
-from .statics import ForwardStatics, InverseStatics
-
-#: Metres of tip position error weighed like one radian of orientation error in a spindle correction
-#: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
-CORRECTION_POSITION_WEIGHT = 4.0
-#: Singular values of the tip Jacobian below this fraction of the largest are dropped from a correction.
-CORRECTION_CUTOFF = 0.15
 
 
-def truncated_pinv(J: np.ndarray, cutoff: float) -> np.ndarray:
-    """Pseudo-inverse of `J` without the directions whose singular value is below `cutoff` times the
-    largest: spindle motions that barely move the tip (at the upright pose, A and B against C and D
-    move it not at all) are left alone, rather than driven far on a residual they cannot remove."""
-    U, S, Vt = np.linalg.svd(J, full_matrices=False)
-    inv = np.where(S >= cutoff * S[0], 1.0 / np.maximum(S, 1e-12), 0.0)
-    return (Vt.T * inv) @ U.T
-
-
-Pose = tuple[np.ndarray, np.ndarray]  # rotations (n, 3, 3), centroids (n, 3) [m]
-
-
-class SpineDesign:
-    """The nominal spine: its config, cable model, spindle layout, statics and actuation.
+@dataclass(slots=True)
+class PlantReading:
+    """The state of N spines after a step or a reset: what the tasks, the observation and the infos read, arrays
+    with a leading axis N (of the plant's namespace: numpy, or torch on the warp backend's device; views, valid
+    until the next step or reset).
 
     Attributes:
-        spine_cfg: the spine's numbers.
-        cable_model: "segmented" or "routed".
-        layout: the spindle layout.
-        actuation: the layout bound to this spine (nominal coupling matrix G, neutral rest lengths).
-        inverse, forward: exact inverse statics and forward statics of the nominal spine.
-        neutral_pose: the upright exact equilibrium (R, p).
+        qpos, qvel: the moving vertebrae's free-joint positions (N, n-1, 7) [m, quaternion w x y z] and
+            velocities (N, n-1, 6) [m/s world, rad/s vertebra frame], base frame (the top vertebra's pose is
+            qpos[:, -1]).
+        tensions: every cable's tension (N, n_cables) [N].
+        motor_torque: the load torque each spindle's motor holds (N, n_spindles) [N m].
+        phi: the spindle angles (N, n_spindles) [rad].
+        at_limit, stalled: per spindle (N, n_spindles) bool: its angle at a travel limit; its motor stalled at
+            some timestep of the period (False after a reset).
+        diverged: (N,) bool: the state is non-finite or huge (`physics.MAX_VALUE`).
+        rods_touch: (N,) bool: rods of neighbouring vertebrae touch.
     """
 
-    def __init__(self, spine: str | SpineConfig, cable_model: str, layout: str | ActuationLayout):
-        cfg = spine if isinstance(spine, SpineConfig) else load_spine_config(spine)
-        self.spine_name = spine if isinstance(spine, str) else "<SpineConfig>"
-        self.cable_model = cable_model
-        self.layout = layout if isinstance(layout, ActuationLayout) else load_layout(layout)
-        # The layout decides which routed cables there are (they start at the spindles' vertebrae) and what
-        # mass its spindles add to the vertebrae they sit on.
-        self.cable_set = self.layout.cable_set(cfg.n_vertebrae, cable_model)
-        mounted = self.layout.mounted_mass(cfg.n_vertebrae)
-        if any(mounted):
-            extra = np.asarray(cfg.extra_mass or (0.0,) * len(mounted), dtype=float) + mounted
-            cfg = cfg.replace(extra_mass=tuple(extra.tolist()))
-        self.spine_cfg = cfg
-        self.inverse = InverseStatics(cfg, self.cable_set, "exact")
-        self.forward = ForwardStatics(cfg, self.cable_set)
-        try:
-            neutral = self.inverse.solve(0.0, 0.0, 0.0)
-        except InfeasibleStatics as err:
-            raise ConfigError(
-                f"spine config {self.spine_name!r}: no tension set holds the upright spine ({err}); check stiffness, "
-                f"mass, q_min, spacing and edge_length",
-                key="spine",
-            ) from None
-        self.neutral_pose: Pose = (neutral.R, neutral.p)
-        self.actuation = Actuation(
-            self.layout, self.inverse.cable_names, cfg.n_vertebrae, cable_model, neutral.rest_lengths
-        )
-        self._reachable_cache: dict[tuple, tuple[np.ndarray, Pose]] = {}
+    qpos: Any
+    qvel: Any
+    tensions: Any
+    motor_torque: Any
+    phi: Any
+    at_limit: Any
+    stalled: Any
+    diverged: Any
+    rods_touch: Any
 
     @property
-    def n_spindles(self) -> int:
-        """Number of spindles (the action's size)."""
-        return self.actuation.n_spindles
+    def tip_pose(self) -> tuple[Any, Any]:
+        """The top vertebrae's quaternions (N, 4) (w x y z) and centroids (N, 3) [m] (views of `qpos`)."""
+        return self.qpos[:, -1, 3:], self.qpos[:, -1, :3]
 
-    @property
-    def cable_names(self) -> tuple[str, ...]:
-        """Cable names, in the order of every per-cable array."""
-        return self.inverse.cable_names
-
-    @property
-    def timestep(self) -> float:
-        """The MuJoCo timestep of this design's spine and cable model [s]."""
-        return self.spine_cfg.simulation(self.cable_set)[1]
-
-    @property
-    def max_speed(self) -> float:
-        """Spindle speed at action 1 [rad/s]."""
-        return self.layout.motor.max_speed
-
-    def family_pose(self, target: np.ndarray) -> Pose:
-        """Vertebra poses (R, p) of the paper's pose family at `target` (theta_x, theta_y, psi) [rad per gap]."""
-        s = self.spine_cfg
-        return pose_family(s.n_vertebrae, s.spacing, s.edge_length, *target)
-
-    def reachable_pose(self, target: np.ndarray, family: Pose | None = None) -> tuple[np.ndarray, Pose]:
-        """Spindle angles [rad] and equilibrium poses (R, p) that realise `target` on the nominal spine.
-
-        The pose family pose itself is out of reach of four spindles (one set of gear ratios cannot
-        fit every cable: the paper's point), so the pose the tip must reach is where the nominal
-        spine settles with the spindles at the least-squares fit of the pose's exact IK rest
-        lengths: the paper's design, realised. Reachable by construction; missed by hardware whose
-        gear ratios, springs or masses differ from the nominal ones. `family` is the family pose at
-        `target` when the caller has it already.
-        """
-        key = tuple(np.round(np.asarray(target, dtype=float), 12))
-        cached = self._reachable_cache.get(key)
-        if cached is None:
-            sol = self.inverse.solve_pose(*(self.family_pose(target) if family is None else family))
-            phi = self.actuation.fit_angles(sol.rest_lengths)
-            try:
-                R, p, _ = self.forward.solve(self.actuation.rest_lengths(phi), init=(sol.R, sol.p))
-            except ForwardStaticsError as err:
-                raise ForwardStaticsError(
-                    f"target {np.round(np.asarray(target, dtype=float), 4).tolist()} [rad per gap] is out of layout "
-                    f"{self.layout.name!r}'s reach: the spine has no equilibrium at the spindle angles that fit its "
-                    f"exact IK ({err}); choose a smaller workspace.theta_max (docs/paper.md, the layouts)"
-                ) from None
-            cached = (phi, (R, p))
-            if len(self._reachable_cache) > 4096:
-                self._reachable_cache.clear()
-            self._reachable_cache[key] = cached
-        return cached[0].copy(), cached[1]
-
-    def equilibrium(
-        self,
-        phi: np.ndarray,
-        init: Pose | None = None,
-        G: np.ndarray | None = None,
-        stiffness: float | np.ndarray | None = None,
-        mass: float | np.ndarray | None = None,
-        continuation: bool = True,
-    ) -> Pose:
-        """Where the spine settles with the spindles at `phi` [rad] (forward statics), for the nominal
-        hardware or for the given coupling matrix, spring constants [N/m] and masses [kg]; without
-        `continuation`, only Newton's method from `init` (`ForwardStatics.solve`)."""
-        R, p, _ = self.forward.solve(
-            self.actuation.rest_lengths(phi, G), init=init, stiffness=stiffness, mass=mass, continuation=continuation
-        )
-        return R, p
-
-    def tip_jacobian(self, phi: np.ndarray, pose: Pose, position_weight: float = 1.0) -> np.ndarray:
-        """d(top vertebra's rotation [rad], position_weight * position [m]) / d(spindle angles), (6, n_spindles),
-        of the nominal spine at its equilibrium `pose` for spindle angles `phi` (forward statics' sensitivity;
-        rotations as left perturbations, base frame)."""
-        act = self.actuation
-        S = self.forward.sensitivity(*pose, act.rest_lengths(phi))
-        n = self.spine_cfg.n_vertebrae - 1
-        tip = S[6 * (n - 1) : 6 * n] @ (-act.X * act.G)  # rows (dp, dr)
-        return np.concatenate([tip[3:], position_weight * tip[:3]])
-
-    def tip_correction_map(
-        self,
-        phi: np.ndarray,
-        pose: Pose,
-        position_weight: float = CORRECTION_POSITION_WEIGHT,
-        cutoff: float = CORRECTION_CUTOFF,
-    ) -> np.ndarray:
-        """The spindle-angle correction [rad] per tip error, (n_spindles, 6): c = M (rotation vector [rad],
-        position difference [m]) is the truncated least-squares solution of J c = (rotation,
-        `position_weight` * position) error, J = `tip_jacobian` at `phi` [rad] and its equilibrium `pose`
-        (nominal hardware): what `ik_feedback` integrates (`truncated_pinv` with `cutoff`)."""
-        J = self.tip_jacobian(phi, pose, position_weight)
-        return truncated_pinv(J, cutoff) * np.array([1.0, 1.0, 1.0, position_weight, position_weight, position_weight])
-
-    def sway_modes(self, phi: np.ndarray, pose: Pose) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The nominal spine's small oscillations about its equilibrium `pose` for spindle angles `phi`:
-        (frequencies [Hz], damping ratios, mode shapes (6 (n-1), modes), mass-normalised), lowest first.
-
-        From the forward statics: stiffness K = -dr/dx, mass M (each vertebra's mass and its inertia,
-        `model.vertebra_inertia`), damping C = sum over taut cables of b g_c g_c^T; K v = w^2 M v.
-        """
-        from .model import vertebra_inertia
-
-        cfg = self.spine_cfg
-        rest = self.actuation.rest_lengths(phi)
-        fs = self.forward
-        _, parts = fs._residual(*pose, rest, cfg.stiffness, None)
-        J, Gc = fs._jacobian(parts, cfg.stiffness, cable_gradients=True)
-        taut = parts[4] > 0.0
-        inertia = vertebra_inertia(cfg)
-        m = np.concatenate([np.concatenate([np.full(3, mv), inertia]) for mv in cfg.vertebra_masses()])
-        scale = 1.0 / np.sqrt(m)
-        Kn = -(scale[:, None] * J * scale[None, :])
-        w2, V = np.linalg.eigh(0.5 * (Kn + Kn.T))
-        shapes = scale[:, None] * V
-        C = cfg.damping * (Gc[taut].T @ Gc[taut])
-        omega = np.sqrt(np.maximum(w2, 0.0))
-        zeta = np.einsum("ij,ik,kj->j", shapes, C, shapes) / np.maximum(2.0 * omega, 1e-12)
-        return omega / (2.0 * np.pi), zeta, shapes
+    def rows(self, idx: Any) -> PlantReading:
+        """The reading of the spines `idx` (an index of the arrays' namespace)."""
+        return PlantReading(*(getattr(self, f)[idx] for f in self.__slots__))
 
 
-_DESIGNS: dict[tuple[str, str, str], SpineDesign] = {}
-
-
-def design_of(config: EnvConfig) -> SpineDesign:
-    """The nominal design of `config` (spine, cable model, layout), shared by every caller in this process
-    (its statics are deterministic; only its cache of reachable poses fills up)."""
-    key = (config.spine, config.cable_model, config.layout)
-    design = _DESIGNS.get(key)
-    if design is None:
-        design = _DESIGNS[key] = SpineDesign(config.spine, config.cable_model, config.layout)
-    return design
-
-
-@dataclass
-class Hardware:
-    """The hardware of N spines, each row one episode's draw from the randomisation (nominal values where it
-    is off). The one place the drawn hardware lives: the physics holds a copy of the springs and masses
-    (what MuJoCo simulates), nothing else holds the gear ratios.
+@runtime_checkable
+class Plant(Protocol):
+    """What a backend's plant offers the step (`core.SpineStep`): N spines of one design.
 
     Attributes:
-        G: coupling matrices (N, n_cables, n_spindles): the drums' real gear ratios.
-        stiffness: spring constant of every cable (N, n_cables) [N/m].
-        damping: damping of every cable (N, n_cables) [N s/m].
-        mass_scale: each moving vertebra's mass and inertia over the config's (N, n_moving).
-        friction: each eyelet's friction coefficient (N, n_eyelets) (none modelled: n_eyelets 0).
+        design: the nominal spine; randomization: the spreads the hardware is drawn from.
+        n, n_spindles, n_moving: spines, spindles, moving vertebrae.
+        n_substeps, dt: MuJoCo timesteps per control period, and that period [s].
+        hardware: the N spines' drawn hardware (`Hardware`, in the plant's namespace).
     """
 
-    G: np.ndarray
-    stiffness: np.ndarray
-    damping: np.ndarray
-    mass_scale: np.ndarray
-    friction: np.ndarray | None = None
+    design: SpineDesign
+    randomization: Randomization
+    n: int
+    n_spindles: int
+    n_moving: int
+    n_substeps: int
+    dt: float
+    hardware: Hardware
 
-    def spine(self, i: int) -> Hardware:
-        """Spine i's hardware, unbatched (G (n_cables, n_spindles), stiffness and damping (n_cables,), mass_scale
-        (n_moving,), friction (n_eyelets,)), as views."""
-        friction = None if self.friction is None else self.friction[i]
-        return Hardware(self.G[i], self.stiffness[i], self.damping[i], self.mass_scale[i], friction)
+    def reset(self, i: int, rng: np.random.Generator, start: np.ndarray | None = None) -> None:
+        """Draw spine i's hardware from `rng` and place it at rest in equilibrium, upright (`start` None) or at
+        the start pose `start` (theta_x, theta_y, psi) [rad per gap] (`hardware.start_state`)."""
+
+    def resets_done(self, idx: np.ndarray) -> None:
+        """The resets of the spines `idx` are complete (a backend may write them to its device here)."""
+
+    def advance(self, command: Any) -> PlantReading:
+        """One control period: spindle s of spine k commanded to command[k, s] * max_speed [rad/s] (command (N,
+        n_spindles) in [-1, 1]) after the spine's actuation delay, driven at every timestep as far as its load
+        allows, within its travel; returns the new state's reading."""
+
+    def reading(self) -> PlantReading:
+        """The current state's reading (after a reset)."""
+
+    def close(self) -> None:
+        """Release threads or devices."""
 
 
 def substeps(control_dt: float, timestep: float) -> tuple[int, float]:
@@ -255,8 +110,8 @@ def substeps(control_dt: float, timestep: float) -> tuple[int, float]:
     return n, n * timestep
 
 
-class Plant:
-    """N spines in MuJoCo (N = 1 for one env): their hardware, their spindles and the drive.
+class MujocoPlant:
+    """N spines in MuJoCo's C engine (N = 1 for one env): their hardware, their spindles and the drive (`Plant`).
 
     The spines are split over `threads` MuJoCo models (`SpineBatch`, several spines each), which a step
     advances on a thread each, MuJoCo releasing the GIL. Every per-spine array has a leading axis N;
@@ -293,7 +148,7 @@ class Plant:
         self.threads = max(1, min(N, threads))
         sizes = [N // self.threads + (k < N % self.threads) for k in range(self.threads)]
         self.batches = [SpineBatch.from_config(cfg, design.cable_set, k) for k in sizes]
-        self._bounds = np.cumsum([0, *sizes])
+        self.bounds = np.cumsum([0, *sizes])  # spine rows of each model: bounds[k]:bounds[k + 1]
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._physics = [b.spine_physics(k) for b in self.batches for k in range(len(b))]
         ph = self._physics[0]
@@ -301,36 +156,48 @@ class Plant:
             raise RuntimeError("the MuJoCo model's cables are not in the statics' cable order")
         if not (np.allclose(ph.base_R, np.eye(3)) and np.allclose(ph.base_pos, 0.0)):
             raise RuntimeError("the plant assumes the base vertebra upright at the origin")
-        self.n_substeps, self.dt = substeps(control_dt, ph.model.opt.timestep)  # dt: the control period [s]
-        self.n_spindles = act.n_spindles
+        self.h = ph.model.opt.timestep  # [s] the MuJoCo timestep
+        self.n_substeps, self.dt = substeps(control_dt, self.h)  # dt: the control period [s]
+        self.n_spindles = s = act.n_spindles
         self.n_moving = cfg.n_vertebrae - 1
-        n_c = len(design.cable_names)
         self.friction = cfg.eyelet_friction
         b0 = self.batches[0]
-        self.hardware = Hardware(
-            np.repeat(act.G[None], N, axis=0),
-            np.full((N, n_c), float(cfg.stiffness)),
-            np.full((N, n_c), float(cfg.damping)),
-            np.ones((N, self.n_moving)),
-            np.full((N, b0.n_eyelets if b0._pieces else 0), float(self.friction)),
-        )
-        self.phi = np.zeros((N, self.n_spindles))  # [rad] spindle angles
-        self.motor_torque = np.zeros((N, self.n_spindles))  # [N m] each spindle's load torque at the current state
+        self.n_eyelets = b0.n_eyelets
+        self.hardware = Hardware.nominal(design, N, self.friction, self.n_eyelets, delay)
         self.motor = design.layout.motor
-        self._one = len(self.batches) == 1
-        self._travel = act.travel
-        self._h = ph.model.opt.timestep  # [s]
-        # The actuation delay of each spine [timesteps] and the commands [rad/s] of the periods it reaches back.
         self.delay_s = delay
-        self.delay = np.full(N, int(round(delay / self._h)))
+        self.phi = np.zeros((N, s))  # [rad] spindle angles; each model's drive works on its rows (views)
+        self.at_limit = np.zeros((N, s), bool)
+        self._travel = (act.travel[:, 0], act.travel[:, 1])  # [rad]
+        self.stalled = np.zeros((N, s), bool)
+        self.motor_torque = np.zeros((N, s))  # [N m] each spindle's load torque at the current state
+        rows = [slice(self.bounds[k], self.bounds[k + 1]) for k in range(len(self.batches))]
+        self._rows = rows
+        self.drives = []
+        for b, r in zip(self.batches, rows):
+            drive = Drive(
+                self.motor, b.T_drum, b.rest, self.hardware.G[r], act.X, act.travel, self.h, self.n_substeps,
+                b.wind if b.has_pieces else None,
+            )  # fmt: skip
+            drive.phi, drive.stalled = self.phi[r], self.stalled[r]  # the plant's rows, written in place
+            self.drives.append(drive)
+        # The actuation delay of each spine [timesteps] and the commands [rad/s] of the periods it reaches back.
+        self.delay = np.full(N, int(round(delay / self.h)))
         self._delayed = bool(delay) or bool(randomization.actuation_delay)
-        most = int(round((delay + randomization.actuation_delay) / self._h)) // self.n_substeps + 2
-        self._history = np.zeros((most, N, self.n_spindles)) if self._delayed else None
-        if self._one:  # views of the one model's data, looked up once (MuJoCo's arrays never move)
-            b = self.batches[0]
-            self._views = (b.T, b.tip_poses(), (b.qpos, b.qvel))
-        self._single = self._one and N == 1
-        self._tip_single = (self.batches[0].xmat[0, -1], self.batches[0].xpos[0, -1]) if self._single else None
+        most = int(round((delay + randomization.actuation_delay) / self.h)) // self.n_substeps + 2
+        self._history = np.zeros((most, N, s)) if self._delayed else None
+        self._one = len(self.batches) == 1
+        if self._one:  # the readings are views of the one model's data (MuJoCo's arrays never move)
+            self._T, self._T_drum = b0.T, b0.T_drum
+            self._qpos, self._qvel = b0.qpos, b0.qvel
+        else:  # gathered into these at every reading
+            n_c = len(design.cable_names)
+            self._T = np.zeros((N, n_c))
+            self._T_drum = self._T if b0.T_drum is b0.T else np.zeros((N, n_c))
+            self._qpos, self._qvel = np.zeros((N, self.n_moving, 7)), np.zeros((N, self.n_moving, 6))
+        self._T_drum3 = self._T_drum[:, None, :]  # (N, 1, n_cables), a view
+        self._torque3 = self.motor_torque[:, None, :]
+        self._X = np.asarray(act.X)  # [m] 0-d: quicker than a float
 
     def physics(self, i: int = 0) -> SpinePhysics:
         """The named MuJoCo accessors of spine i (`SpinePhysics`; stepping it steps its whole model)."""
@@ -342,192 +209,95 @@ class Plant:
             self._pool.shutdown(wait=True)
             self._pool = None
 
-    # --- hardware ---
-    def draw_hardware(self, i: int, rng: np.random.Generator) -> Hardware:
-        """Draw spine i's hardware for its episode (gear ratios, K, damping, masses) from the spreads, load it into
-        the physics, and return it (`Hardware.spine`)."""
-        r = self.randomization
-        s, ph, hw = self.design.spine_cfg, self._physics[i], self.hardware
-        n_c = ph.n_cables
-        G = self.design.actuation.G
-        hw.G[i] = G * (1.0 + rng.uniform(-r.gear_ratio_error, r.gear_ratio_error, G.shape)) if r.gear_ratio_error else G
-        hw.stiffness[i] = (
-            s.stiffness * (1.0 + rng.uniform(-r.stiffness_spread, r.stiffness_spread, n_c))
-            if r.stiffness_spread
-            else s.stiffness
-        )
-        hw.damping[i] = (
-            s.damping * (1.0 + rng.uniform(-r.damping_spread, r.damping_spread, n_c)) if r.damping_spread else s.damping
-        )
-        n_move = self.n_moving
-        hw.mass_scale[i] = 1.0 + rng.uniform(-r.mass_spread, r.mass_spread, n_move) if r.mass_spread else 1.0
-        ph.set_cable_stiffness(hw.stiffness[i])
-        ph.set_cable_damping(hw.damping[i])
-        ph.set_vertebra_masses(hw.mass_scale[i])
-        if hw.friction.shape[1] and r.eyelet_friction_spread:
-            n_e = hw.friction.shape[1]
-            hw.friction[i] = self.friction * (
-                1.0 + rng.uniform(-r.eyelet_friction_spread, r.eyelet_friction_spread, n_e)
-            )
-            ph.batch.mu[ph.index] = hw.friction[i]
-        if self._delayed:
-            extra = rng.uniform(0.0, r.actuation_delay) if r.actuation_delay else 0.0
-            self.delay[i] = int(round((self.delay_s + extra) / self._h))
-            self._history[:, i] = 0.0  # the commands before the episode: none
-        return hw.spine(i)
-
-    def hardware_rest_lengths(self, i: int, phi: np.ndarray) -> np.ndarray:
-        """Rest lengths [m] that spine i's hardware (with its gear ratio error) gives at `phi` [rad]."""
-        return self.design.actuation.rest_lengths(phi, self.hardware.G[i])
-
+    # --- resets ---
     def reset(self, i: int, rng: np.random.Generator, start: np.ndarray | None = None) -> None:
-        """Draw spine i's hardware and place it at rest in equilibrium: upright with the spindles at 0 (`start`
-        None), or with the spindles at the least-squares fit of the exact IK rest lengths of the pose family
-        pose `start` (theta_x, theta_y, psi) [rad per gap]."""
-        d = self.design
-        hw = self.draw_hardware(i, rng)
+        """Draw spine i's hardware (`hardware.draw`), load it into the physics, and place the spine at rest in
+        equilibrium (`hardware.start_state`): upright with the spindles at 0 (`start` None), or at the
+        least-squares spindle angles of the pose family pose `start` (theta_x, theta_y, psi) [rad per gap]."""
+        d, r, hw = self.design, self.randomization, self.hardware
+        spine = draw(d, r, rng, self.friction, self.n_eyelets, self.delay_s)
+        hw.set_spine(i, spine)
         ph = self._physics[i]
+        ph.set_cable_stiffness(spine.stiffness)
+        ph.set_cable_damping(spine.damping)
+        ph.set_vertebra_masses(spine.mass_scale)
+        if self.n_eyelets and r.eyelet_friction_spread:
+            ph.batch.mu[ph.index] = spine.friction
+        if self._delayed:
+            self.delay[i] = int(round(float(spine.delay) / self.h))
+            self._history[:, i] = 0.0  # the commands before the episode: none
         ph.reset(forward=False)  # set_vertebra_poses below runs the forward pass
-        if start is None:
-            self.phi[i] = 0.0
-            init = d.neutral_pose
-        else:
-            sol = d.inverse.solve(*start)
-            self.phi[i] = d.actuation.fit_angles(sol.rest_lengths)
-            init = (sol.R, sol.p)
-        rest = self.hardware_rest_lengths(i, self.phi[i])
+        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies)
+        self.phi[i] = phi
+        self.at_limit[i] = self.stalled[i] = False
         ph.set_rest_lengths(rest)
-        if start is None and not self.randomization.hardware_varies:
-            R, p = init  # the upright exact equilibrium
-        else:
-            mass = d.spine_cfg.vertebra_masses() * hw.mass_scale
-            R, p, _ = d.forward.solve(rest, init=init, stiffness=hw.stiffness, mass=mass)
         ph.set_vertebra_poses(R, p)
-        self.motor_torque[i] = self.design.actuation.X * (ph.batch.T_drum[ph.index] @ hw.G)
+        self.motor_torque[i] = d.actuation.X * (ph.batch.T_drum[ph.index] @ spine.G)
 
     def resets_done(self, idx: np.ndarray) -> None:
-        """The resets of the spines `idx` are complete (nothing to do here: each wrote its spine's MuJoCo data;
-        the warp backend's plant writes them into its device's worlds at once)."""
+        """The resets of the spines `idx` are complete (nothing to do here: each wrote its spine's MuJoCo data)."""
 
     # --- stepping ---
-    def step(self, command: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """One control period of every spine: spindle s of spine k is commanded to command[k, s] * max_speed
-        [rad/s] (command (N, n_spindles) in [-1, 1]), after the spine's actuation delay; at every timestep the
-        drive turns it at that speed as far as its load torque allows (`PeriodDrive`), within its travel, and
-        the hardware's rest lengths follow; MuJoCo advances every spine.
-
-        Returns, (N, n_spindles) each: whether a spindle's angle reached a travel limit, and whether its motor
-        stalled against its load at some timestep of the period.
-        """
+    def advance(self, command: np.ndarray) -> PlantReading:
+        """One control period of every spine (`Plant.advance`): spindle s of spine k is commanded to
+        command[k, s] * max_speed [rad/s] (command (N, n_spindles) in [-1, 1]), after the spine's actuation
+        delay; at every timestep the drive turns it at that speed as far as its load torque allows (`Drive`),
+        within its travel, and the hardware's rest lengths follow; MuJoCo advances every spine."""
         w = command * self.motor.max_speed
         later = switch = None
         if self._delayed:
             w, later, switch = self._delayed_commands(w)
-        G, X, n_sub = self.hardware.G, self.design.actuation.X, self.n_substeps
-        drives = []
-        for k, b in enumerate(self.batches):
-            r = slice(self._bounds[k], self._bounds[k + 1])
-            drives.append(
-                PeriodDrive(
-                    self.motor,
-                    b.T_drum,
-                    b.rest,
-                    self.phi[r],
-                    w[r],
-                    G[r],
-                    X,
-                    self._travel,
-                    self._h,
-                    n_sub,
-                    None if later is None else later[r],
-                    None if switch is None else switch[r],
-                    b.wind if b._pieces else None,
-                )
-            )
-        self._advance(drives)
-        phi = drives[0].phi if self._one else np.concatenate([d.phi for d in drives])
-        self.phi = phi
-        at_limit = drives[0].at_limit() if self._one else np.concatenate([d.at_limit() for d in drives])
-        stalled = drives[0].stalled if self._one else np.concatenate([d.stalled for d in drives])
-        T = self._gather("T_drum")
-        # X sum_c G[c, s] T_c, per spine (T at the spindle's end of each cable)
-        self.motor_torque = X * (T @ G[0] if self.n == 1 else np.matmul(T[:, None, :], G)[:, 0])
-        return at_limit, stalled
+        if self._one:
+            self._period(0, w, later, switch)
+        elif self._pool is None:
+            for k in range(len(self.batches)):
+                self._period(k, w, later, switch)
+        else:
+            for f in [self._pool.submit(self._period, k, w, later, switch) for k in range(len(self.batches))]:
+                f.result()
+        phi, (lo, hi) = self.phi, self._travel
+        self.at_limit = (phi == lo) | (phi == hi)
+        return self.reading()
+
+    def _period(self, k: int, w: np.ndarray, later: np.ndarray | None, switch: np.ndarray | None) -> None:
+        """Model k's control period (on its thread): its drive started on its rows' commands, then its timesteps."""
+        r = self._rows[k]
+        drive = self.drives[k]
+        if self._one:
+            drive.start(w, later, switch)
+        else:
+            drive.start(w[r], None if later is None else later[r], None if switch is None else switch[r])
+        self.batches[k].advance(self.n_substeps, drive)
 
     def _delayed_commands(self, w: np.ndarray):
         """The commands [rad/s] the delayed spines follow this period: (at its start, from the switch on, the
         timestep of the switch), from the commands of the last periods."""
         hist = self._history
-        hist[1:] = hist[:-1].copy()
+        hist[1:] = hist[:-1]
         hist[0] = w
         n_sub = self.n_substeps
         periods, switch = self.delay // n_sub, self.delay % n_sub
         rows = np.arange(self.n)
         return hist[periods + 1, rows], hist[periods, rows], switch
 
-    def _advance(self, drives: list[PeriodDrive]) -> None:
-        """Every model advances one control period on its thread, its spindles driven at every timestep."""
-        n_sub = self.n_substeps
+    # --- readings ---
+    def reading(self) -> PlantReading:
+        """The current state of every spine (`PlantReading`): views of MuJoCo's data for one model, gathered over
+        the models otherwise; the motor torques X sum_c G[c, s] T_c at each cable's spindle end."""
         if self._one:
-            self.batches[0].advance(n_sub, drives[0])
-            return
-
-        def run(k: int) -> None:
-            self.batches[k].advance(n_sub, drives[k])
-
-        if self._pool is None:
-            for k in range(len(self.batches)):
-                run(k)
+            b = self.batches[0]
+            diverged, touch = b.diverged(), b.rods_touch()
         else:
-            for f in [self._pool.submit(run, k) for k in range(len(self.batches))]:
-                f.result()
-
-    # --- readings (N, ...) ---
-    def _gather(self, name: str) -> np.ndarray:
-        if self._one:
-            return getattr(self.batches[0], name)
-        return np.concatenate([getattr(b, name) for b in self.batches])
-
-    def cable_tensions(self) -> np.ndarray:
-        """Tension of every cable (N, n_cables) [N] at the current state."""
-        return self._views[0] if self._one else self._gather("T")
-
-    def tip_poses(self) -> tuple[np.ndarray, np.ndarray]:
-        """Rotations (N, 3, 3) and centroids (N, 3) [m] of the top vertebrae (base frame: the base is at the
-        origin, upright)."""
-        if self._one:
-            return self._views[1]
-        R, p = zip(*(b.tip_poses() for b in self.batches))
-        return np.concatenate(R), np.concatenate(p)
-
-    def vertebra_state(self) -> tuple[np.ndarray, np.ndarray]:
-        """Free-joint positions (N, n-1, 7) [m, quaternion w x y z] and velocities (N, n-1, 6) [m/s world,
-        rad/s vertebra frame] of the moving vertebrae, base frame."""
-        return self._views[2] if self._one else (self._gather("qpos"), self._gather("qvel"))
-
-    def diverged(self) -> np.ndarray:
-        """(N,) bool: spines whose state is non-finite or huge (MuJoCo's bound; `SpineBatch.diverged`)."""
-        if self._one:
-            return self.batches[0].diverged()
-        return np.concatenate([b.diverged() for b in self.batches])
-
-    def tip_pose(self, i: int) -> tuple[np.ndarray, np.ndarray]:
-        """Rotation (3, 3) and centroid (3,) [m] of spine i's top vertebra (views)."""
-        if self._single:
-            return self._tip_single
-        R, p = self.tip_poses()
-        return R[i], p[i]
-
-    def diverged_one(self, i: int) -> bool:
-        """Whether spine i diverged (`diverged`)."""
-        return self.batches[0].any_diverged() if self._single else bool(self.diverged()[i])
-
-    def rods_touch_one(self, i: int) -> bool:
-        """Whether spine i's rods touch (`rods_touch`)."""
-        return bool(self.batches[0].data.ncon) if self._single else bool(self.rods_touch()[i])
-
-    def rods_touch(self) -> np.ndarray:
-        """(N,) bool: spines whose neighbouring vertebrae's rods touch (MuJoCo has a contact between them)."""
-        if self._one:
-            return self.batches[0].rods_touch()
-        return np.concatenate([b.rods_touch() for b in self.batches])
+            bs = self.batches
+            np.concatenate([b.T for b in bs], out=self._T)
+            np.concatenate([b.qpos for b in bs], out=self._qpos)
+            np.concatenate([b.qvel for b in bs], out=self._qvel)
+            if self._T_drum is not self._T:
+                np.concatenate([b.T_drum for b in bs], out=self._T_drum)
+            diverged = np.concatenate([b.diverged() for b in bs])
+            touch = np.concatenate([b.rods_touch() for b in bs])
+        np.matmul(self._T_drum3, self.hardware.G, out=self._torque3)  # X sum_c T_c G[c, s]: the motors' loads
+        self.motor_torque *= self._X
+        return PlantReading(
+            self._qpos, self._qvel, self._T, self.motor_torque, self.phi, self.at_limit, self.stalled, diverged, touch
+        )

@@ -74,17 +74,28 @@ def log_map(R: np.ndarray) -> np.ndarray:
     return w * (angle / (2.0 * math.sin(angle)))
 
 
+#: (trace, skew part w) of a 3x3 matrix E as one product: flat(E) @ TRACE_SKEW = (tr E, E21 - E12, E02 - E20,
+#: E10 - E01), E flattened row-major.
+TRACE_SKEW = np.zeros((9, 4))
+TRACE_SKEW[[0, 4, 8], 0] = 1.0
+TRACE_SKEW[[7, 2, 3], [1, 2, 3]] = 1.0
+TRACE_SKEW[[5, 6, 1], [1, 2, 3]] = -1.0
+_TRACE_SKEW_ON: dict[Any, Any] = {}  # TRACE_SKEW in each namespace's device memory, made once
+
+
 def log_map_batch(E, xp: Any = NUMPY) -> tuple[Any, Any]:
     """Rotation vectors (..., 3) [rad] and their angles (...) of rotation matrices (..., 3, 3): `log_map`
     over a batch in the array namespace `xp` (numpy, or torch on a device: `ultra_spine_env.arrays`; the rare
     angles within 1e-6 of pi go through `log_map` one by one)."""
-    tr = E[..., 0, 0] + E[..., 1, 1] + E[..., 2, 2]
-    angle = xp.arccos(xp.clip((tr - 1.0) / 2.0, -1.0, 1.0))
+    M = _TRACE_SKEW_ON.get(id(xp))
+    if M is None:
+        M = _TRACE_SKEW_ON[id(xp)] = TRACE_SKEW if xp.is_numpy else xp.asarray(TRACE_SKEW)
+    y = xp.reshape(E, (*E.shape[:-2], 9)) @ M  # (..., 4): trace, w
+    angle = xp.arccos(xp.minimum(xp.maximum((y[..., 0] - 1.0) * 0.5, -1.0), 1.0))
     small = angle < 1e-7
     scale = xp.where(small, 0.5, angle / (2.0 * xp.sin(xp.where(small, 1.0, angle))))
-    w = xp.stack([E[..., 2, 1] - E[..., 1, 2], E[..., 0, 2] - E[..., 2, 0], E[..., 1, 0] - E[..., 0, 1]], axis=-1)
-    rotvec = w * scale[..., None]
-    near_pi = np.pi - angle < 1e-6
+    rotvec = y[..., 1:] * scale[..., None]
+    near_pi = angle > np.pi - 1e-6
     if xp.any(near_pi):
         for idx in zip(*xp.nonzero(near_pi)):
             rotvec[idx] = xp.asarray(log_map(xp.to_numpy(E[idx])))
@@ -127,3 +138,42 @@ def quat_to_mat(q: np.ndarray) -> np.ndarray:
     R[..., 2, 1] = 2 * (y * z + x * w)
     R[..., 2, 2] = 1 - 2 * (x * x + y * y)
     return R
+
+
+def mat_to_quat_batch(R: np.ndarray) -> np.ndarray:
+    """Unit quaternions (w, x, y, z) with w >= 0 of rotation matrices (..., 3, 3) -> (..., 4) (`mat_to_quat`
+    over a batch)."""
+    R = np.asarray(R, dtype=float)
+    flat = R.reshape(-1, 3, 3)
+    return np.array([mat_to_quat(m) for m in flat]).reshape(*R.shape[:-2], 4)
+
+
+def quat_error_matrix(q_ref: np.ndarray) -> np.ndarray:
+    """The matrices (..., 4, 4) that take a quaternion q (w, x, y, z) to q_ref * conj(q), the rotation from q to
+    q_ref (in the frame both are taken in), for references q_ref (..., 4): a matrix product per step instead of a
+    quaternion product (Hamilton's convention, MuJoCo's)."""
+    w, x, y, z = (np.asarray(q_ref, dtype=float)[..., k] for k in range(4))
+    left = np.stack(  # q_ref * p = left @ p
+        [
+            np.stack([w, -x, -y, -z], -1),
+            np.stack([x, w, -z, y], -1),
+            np.stack([y, z, w, -x], -1),
+            np.stack([z, -y, x, w], -1),
+        ],
+        -2,
+    )
+    return left * np.array([1.0, -1.0, -1.0, -1.0])  # conj(q) = q * (1, -1, -1, -1)
+
+
+def quat_log_batch(e: Any, xp: Any = NUMPY) -> tuple[Any, Any]:
+    """Rotation vectors (..., 3) [rad] and angles (...) [rad] of unit quaternions e (..., 4) (w, x, y, z; either
+    sign): the axis times the angle 2 atan2(|v|, |w|) in [0, pi], exactly 0 for the identity."""
+    two, tiny = _CONSTANTS.get(id(xp)) or _CONSTANTS.setdefault(id(xp), (xp.asarray(2.0), xp.asarray(1e-300)))
+    v = e[..., 1:]
+    norm = xp.sqrt(xp.sum(v * v, -1))
+    w = e[..., 0]
+    angle = xp.arctan2(norm, xp.abs(w)) * two
+    return v * (xp.copysign(angle, w) / xp.maximum(norm, tiny))[..., None], angle
+
+
+_CONSTANTS: dict[Any, tuple] = {}  # quat_log_batch's numbers as 0-d arrays of each namespace (quicker than floats)

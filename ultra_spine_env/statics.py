@@ -725,6 +725,17 @@ class ForwardStatics:
         J.ravel()[self._J_rot_flat] += lever.ravel()
         return (J, Gc) if cable_gradients else J
 
+    def linearization(
+        self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray, stiffness=None, mass=None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The residual's Jacobian J (6 (n-1), 6 (n-1)) at poses R, p (`residual_jacobian`), each cable length's
+        gradient g_c (n_cables, 6 (n-1)) [m/m, m/rad] and which cables are taut (n_cables,) bool: what a small
+        oscillation about an equilibrium needs (`SpineDesign.sway_modes`)."""
+        K = self.cfg.stiffness if stiffness is None else stiffness
+        _, parts = self._residual(R, p, rest_lengths, K, mass)
+        J, Gc = self._jacobian(parts, K, cable_gradients=True)
+        return J, Gc, parts[4] > 0.0
+
     def sensitivity(
         self, R: np.ndarray, p: np.ndarray, rest_lengths: np.ndarray, stiffness=None, mass=None
     ) -> np.ndarray:

@@ -10,8 +10,8 @@ vector API: seeding env i with seed + i, the autoreset modes, and infos with the
 
 Env i reset with seed s + i (as Gymnasium seeds a vector env's envs) has the episode of
 `gym.make(id)` reset with s + i, autoresets included: the same targets, hardware draws and physics,
-bit for bit (a test checks it). Observations and rewards can differ in the last bits, within 1e-12:
-one spine's tip errors take a scalar path of the same code (`tasks.base.tip_errors`).
+bit for bit (a test checks it): both faces run the same step; observations and rewards agree within 1e-12
+(numpy's matrix products may round a batch of one and a batch of eight differently in the last bits).
 
     envs = gym.make_vec("UltraSpine/Bend-v2", num_envs=32, vectorization_mode="vector_entry_point")
     obs, infos = envs.reset(seed=0)
@@ -43,7 +43,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import SpineStep, batch_info
+from .core import SpineStep, check_actions
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError
 
@@ -72,7 +72,8 @@ class UltraSpineVectorEnv(VectorEnv):
     Args:
         num_envs: N.
         config: an env config name or path (as `UltraSpineEnv`); keyword overrides as for `gym.make`.
-        max_episode_steps: truncation (the registered ids: 250 steps, 5 s).
+        max_episode_steps: the episodes' length in control steps, at which the task truncates them ("config":
+            the env config's episode_duration, 250 steps of the registered ids; None: no end).
         threads: MuJoCo models, one thread each (default: the CPUs this process may use, at most N).
         autoreset_mode: Gymnasium's NEXT_STEP (default: an ended env is reset at the next `step`, which
             ignores its action and returns its first observation) or SAME_STEP (reset within the step that
@@ -94,7 +95,7 @@ class UltraSpineVectorEnv(VectorEnv):
         num_envs: int,
         config: str | EnvConfig = "bend",
         *,
-        max_episode_steps: int | None = 250,
+        max_episode_steps: int | str | None = "config",
         threads: int | None = None,
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         render_mode: str | None = None,
@@ -111,6 +112,13 @@ class UltraSpineVectorEnv(VectorEnv):
             raise ValueError(f"backend='warp' does not render (render_mode {render_mode!r}); use backend='mujoco'")
         if backend == "mujoco" and (device is not None or warp_options):
             raise ValueError(f"device={device!r} and warp_options are for backend='warp', got backend={backend!r}")
+        if (
+            max_episode_steps != "config"
+            and max_episode_steps is not None
+            and (isinstance(max_episode_steps, bool) or not isinstance(max_episode_steps, int) or max_episode_steps < 1)
+        ):
+            raise ValueError(f"max_episode_steps must be a positive whole number, None or 'config', got "
+                             f"{max_episode_steps!r}")  # fmt: skip
         self.render_mode = render_mode
         self._renderer = None
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
@@ -123,17 +131,20 @@ class UltraSpineVectorEnv(VectorEnv):
             raise ValueError("autoreset_mode DISABLED is not supported; use NEXT_STEP or SAME_STEP")
         self.metadata = {**self.metadata, "autoreset_mode": self.autoreset_mode}
         self.num_envs = N = num_envs
-        self.max_episode_steps = max_episode_steps
+        length = -1 if max_episode_steps == "config" else max_episode_steps
         threads = max(1, min(N, threads if threads is not None else usable_cpus()))
         if backend == "mujoco":
-            self.core = core = SpineStep(self.config, N, threads)
+            self.core = core = SpineStep(self.config, N, threads, episode_steps=length)
         else:
-            self.core = core = SpineStep(self.config, N, backend="warp", device=device, **dict(warp_options or {}))
+            self.core = core = SpineStep(
+                self.config, N, backend="warp", device=device, episode_steps=length, **dict(warp_options or {})
+            )
             self.metadata["torch"] = True  # arrays in and out are torch tensors (Gymnasium's convention)
         self.backend, self.xp = backend, core.xp
         self.device = getattr(core.xp, "device", None)
         self.design, self.plant, self.task = core.design, core.plant, core.task
-        self.threads, self.batches = self.plant.threads, self.plant.batches
+        self.threads = getattr(self.plant, "threads", 1)
+        self.batches = getattr(self.plant, "batches", ())
         self.observation_structure = core.structure
         self.n_spindles, self.n_substeps, self.dt = self.design.n_spindles, self.plant.n_substeps, core.dt
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.n_spindles,), np.float32)
@@ -144,9 +155,18 @@ class UltraSpineVectorEnv(VectorEnv):
         core.rngs = [seeding.np_random()[0] for _ in range(N)]
 
     @property
-    def steps(self) -> np.ndarray:
+    def steps(self) -> Any:
         """Control steps since each env's reset, (N,)."""
-        return self.core.steps
+        return self.core.state.steps
+
+    @property
+    def max_episode_steps(self) -> int | None:
+        """The episodes' length in control steps (the task's; None: no end)."""
+        return self.task.episode_steps
+
+    @max_episode_steps.setter
+    def max_episode_steps(self, steps: int | None) -> None:
+        self.task.episode_steps = steps
 
     # --- gym API ---
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict | None = None):
@@ -169,73 +189,18 @@ class UltraSpineVectorEnv(VectorEnv):
         for i in idx:
             if seeds[i] is not None:
                 self.core.rngs[i] = seeding.np_random(seeds[i])[0]
-        _, info = self._reset(idx, options)
+        _, info = self.core.reset(idx, options)
         self._autoreset[idx] = False
-        return self.xp.copy(self.core.last_obs), self._full_info(idx, info)
-
-    def _check_actions(self, actions: Any) -> Any:
-        if not self.xp.is_numpy:
-            return self._check_tensor_actions(actions)
-        a = np.asarray(actions)
-        if a.dtype.kind not in "fiu":
-            raise ValueError(f"actions dtype must be a real number type (float or int, cast to float64), got {a.dtype}")
-        shape = (self.num_envs, self.n_spindles)
-        if a.shape != shape:
-            raise ValueError(f"actions must have shape {shape}, got {a.shape}")
-        a = a.astype(np.float64)
-        bad = ~np.isfinite(a)
-        if bad.any():
-            i, j = np.argwhere(bad)[0]
-            raise ValueError(f"action of env {i}, entry {j} is not finite: {a[i, j]!r} (env {i}: {a[i].tolist()})")
-        return np.clip(a, -1.0, 1.0)
-
-    def _check_tensor_actions(self, actions: Any) -> Any:
-        """The warp backend's actions (a tensor, on any device, or an array) as float64 on the device, clipped."""
-        torch = self.xp.torch
-        a = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
-        if a.dtype == torch.bool or a.is_complex():
-            raise ValueError(f"actions dtype must be a real number type, got {a.dtype}")
-        shape = (self.num_envs, self.n_spindles)
-        if tuple(a.shape) != shape:
-            raise ValueError(f"actions must have shape {shape}, got {tuple(a.shape)}")
-        a = a.to(device=self.device, dtype=torch.float64)
-        finite = torch.isfinite(a)
-        if not bool(finite.all()):
-            i, j = np.argwhere(~finite.cpu().numpy())[0]
-            row = a[i].tolist()
-            raise ValueError(f"action of env {i}, entry {j} is not finite: {row[j]!r} (env {i}: {row})")
-        return a.clamp(-1.0, 1.0)
+        return self.xp.copy(self.core.state.last_obs), self._full_info(idx, info)
 
     def step(self, actions: Any):
-        a = self._check_actions(actions)
         N, core, xp = self.num_envs, self.core, self.xp
-        at_limit, stalled = core.advance(a)
-        # NEXT_STEP: the envs that ended at the last step are reset now (their physics step is discarded).
-        pending = self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.zeros(N, bool)
-        terminated = xp.zeros(N, bool)
-        truncated = xp.zeros(N, bool)
-        if pending.any():
-            active = np.flatnonzero(~pending)
-            act = core.index_of(active)
-            obs = xp.zeros((N, self.observation_structure.size), xp.float32)
-            reward = xp.zeros(N)
-            o, r, inf = self._outcome(active, a[act], at_limit[act], stalled[act])
-            obs[act], reward[act] = o, r
-        else:
-            active = act = np.arange(N)
-            obs, reward, inf = self._outcome(None, a, at_limit, stalled)
-        terminated[act] = inf["diverged"] | inf["overload"]
-        if self.max_episode_steps:
-            truncated[act] = ~terminated[act] & (core.steps[act] >= self.max_episode_steps)
-        info = self._full_info(active, inf)
-        if pending.any():
-            idx = np.flatnonzero(pending)
-            ix = core.index_of(idx)
-            o, inf = self._reset(idx)
-            obs[ix] = o
-            for k, v in inf.items():
-                info[k][ix] = v
-        ended = terminated | truncated
+        a = check_actions(actions, (N, self.n_spindles), xp)
+        # NEXT_STEP: the envs that ended at the last step are reset within this one (their physics step discarded).
+        pending = self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
+        r = core.step(a, reset=pending)
+        obs, info = r.obs, self._full_info(np.arange(N), r.info)
+        ended = r.terminated | r.truncated
         ended_host = xp.to_numpy(ended)
         if self.autoreset_mode == AutoresetMode.SAME_STEP:
             done = np.flatnonzero(ended_host)
@@ -245,42 +210,26 @@ class UltraSpineVectorEnv(VectorEnv):
                 info["final_info"] = {k: xp.copy(v) for k, v in info.items() if not k.startswith(("_", "final"))}
                 info["_final_info"] = xp.copy(ended)
                 ix = core.index_of(done)
-                o, inf = self._reset(done)
+                o, inf = core.reset(done)
                 obs[ix] = o
                 for k, v in inf.items():
                     info[k][ix] = v
         else:
             self._autoreset = ended_host
-        return obs, reward, terminated, truncated, info
-
-    def _outcome(self, idx, a, at_limit, stalled):
-        """`SpineStep.outcome` as arrays, also for one env."""
-        obs, reward, info = self.core.outcome(idx, a, at_limit, stalled)
-        if len(a) == 1 and self.core.scalar:
-            return obs, np.array([reward]), batch_info(info)
-        return obs, reward, info
-
-    def _reset(self, idx: np.ndarray, options: dict | None = None):
-        """`SpineStep.reset` of the envs `idx`: observations and infos as arrays."""
-        obs, info = self.core.reset(idx, options)
-        return obs, batch_info(info) if len(idx) == 1 and self.core.scalar else info
+        return obs, r.reward, r.terminated, r.truncated, info
 
     def _full_info(self, idx: np.ndarray, info: dict[str, Any]) -> dict[str, Any]:
         """Infos of the envs `idx` (host indices) as arrays over all N envs, with Gymnasium's `_key` masks."""
         N, xp = self.num_envs, self.xp
-        numpy = xp.is_numpy
-        out = {}
-        ix = None
-        for k, v in info.items():
-            v = xp.asarray(v)
-            if len(idx) == N:
-                out[k] = (v.copy() if v.base is not None else v) if numpy else xp.copy(v)
-                continue
-            if ix is None:
-                ix = self.core.index_of(idx)
-            full = xp.zeros((N, *v.shape[1:]), v.dtype)
-            full[ix] = v
-            out[k] = full
+        if len(idx) == N:
+            out = dict(info)
+        else:
+            ix = self.core.index_of(idx)
+            out = {}
+            for k, v in info.items():
+                full = xp.zeros((N, *v.shape[1:]), v.dtype)
+                full[ix] = v
+                out[k] = full
         mask = np.zeros(N, bool)
         mask[idx] = True
         mask = xp.asarray(mask)
@@ -307,15 +256,16 @@ class UltraSpineVectorEnv(VectorEnv):
             spine_of_tendon[batch.tendon_ids] = np.arange(batch.n)[:, None]
             obj = mujoco.mjtObj
             spine_of = {
-                int(obj.mjOBJ_GEOM): batch._spine_of_body[m.geom_bodyid],
-                int(obj.mjOBJ_SITE): batch._spine_of_body[m.site_bodyid],
+                int(obj.mjOBJ_GEOM): batch.spine_of_body[m.geom_bodyid],
+                int(obj.mjOBJ_SITE): batch.spine_of_body[m.site_bodyid],
                 int(obj.mjOBJ_TENDON): spine_of_tendon,
             }
             for k in range(batch.n):
                 renderer.update_scene(batch.data, camera=framing_camera())
                 keep_only_spine(renderer.scene, k, spine_of)
-                i = self.plant._bounds[b_index] + k
-                add_target_ghost(renderer.scene, *self.task.target_pose(i), self.design.spine_cfg)
+                i = self.plant.bounds[b_index] + k
+                pose = self.task.target_pose(i, int(self.steps[i]))
+                add_target_ghost(renderer.scene, *pose, self.design.spine_cfg)
                 frames.append(renderer.render())
         return tuple(frames)
 

@@ -3,13 +3,13 @@ position/velocity stage (`step1`) and its acceleration/integration stage (`step2
 captured as one graph where the device allows (CUDA graphs; Warp's CPU graphs).
 
 `WarpSpines` is the MuJoCo Warp counterpart of `ultra_spine_env.physics.SpineBatch` with the plant's drive
-(`ultra_spine_env.motor.PeriodDrive`'s law) folded in: one `period()` is, per MuJoCo timestep k,
+(`ultra_spine_env.motor.Drive`'s law) folded in: one `period()` is, per MuJoCo timestep k,
 
     cable law (tensions -> ctrl) -> drive(k) (the motor law on those tensions -> spindle angles, rest lengths)
     -> step2 -> step1,
 
 then the law once more, the spindles' load torques and the rods' contacts: what `SpineBatch.advance(n,
-between=PeriodDrive)` and `Plant.step` do on the C engine, with the same laws (module docstrings of
+between=Drive)` and `MujocoPlant.advance` do on the C engine, with the same laws (module docstrings of
 `physics` and `motor`). The state and the derived arrays are MuJoCo Warp's (float32); the rest lengths,
 spindle angles, tensions and the drive's arithmetic are float64. Every array is reachable from torch without
 a copy (`wp.to_torch`).
@@ -25,6 +25,7 @@ import mujoco
 import numpy as np
 
 from .model import SpineModel
+from .physics import MAX_VALUE  # the cable law's bound on a valid tension [N], as the C engine's
 
 try:
     import mujoco_warp as mjw
@@ -40,8 +41,6 @@ if wp.config.log_level < wp.LOG_WARNING:
 wp.set_module_options({"enable_backward": False})  # this module's kernels: no adjoints to compile
 
 f64 = wp.float64
-#: The cable law's bound on a valid tension [N] (MuJoCo's mjMAXVAL, as `physics.SpineBatch`).
-MAX_VALUE = 1e10
 
 
 @wp.kernel
@@ -89,7 +88,7 @@ def drive_kernel(
     rest: wp.array2d(dtype=f64),
     stalled: wp.array2d(dtype=int),
 ):
-    """Timestep k of the drive of world w (`motor.PeriodDrive`'s motor law): each spindle's load torque
+    """Timestep k of the drive of world w (`motor.Drive`'s motor law): each spindle's load torque
     X sum_c G[c, s] T_c [N m]; the commanded speed [rad/s] (`later` from timestep `switch` on) limited by the
     speed-torque line when against the load, 0 once the load reaches max_torque (stalled); the angle kept within
     the travel; the rest lengths follow, L0 -= X G dphi [m]."""

@@ -5,11 +5,11 @@ What runs where:
 - on the device, a control period per `step`: the cable law and the drive at every MuJoCo timestep, MuJoCo
   Warp's stages, the spindles' load torques and the rods' contacts (one captured graph); then the step's
   readings (tip poses, vertebra states, tensions, divergence) as torch views of MuJoCo Warp's arrays;
-- on the host, a reset: `Plant.reset` itself on a one-spine C model (the hardware draw from the spine's
-  generator, the forward statics of the start, the actuation delay's draw), whose state (free joints, rest
-  lengths, spindle angles, gear ratios, springs, masses) `resets_done` then writes into the reset worlds, all of
-  them at once, and stages them (MuJoCo Warp's position/velocity stage over the batch: the worlds not reset
-  recompute the same numbers).
+- on the host, a reset: the C engine's own draw and start (`hardware.draw` from the spine's generator: the
+  hardware and the actuation delay; `hardware.start_state`: the forward statics of the start), whose state
+  (free joints, rest lengths, spindle angles, gear ratios, springs, masses) `resets_done` then writes into the
+  reset worlds, all of them at once, and stages them (MuJoCo Warp's position/velocity stage over the batch: the
+  worlds not reset recompute the same numbers).
 
 The same seeds give the C engine's episodes (targets, hardware, start states); the physics is float32 on the
 device (MuJoCo Warp's) against float64 in C, so states differ at float32's rounding, which contacts amplify.
@@ -25,15 +25,17 @@ from typing import Any
 
 import numpy as np
 
+from .design import SpineDesign
 from .env_config import EnvConfig
-from .plant import Hardware, Plant, SpineDesign
-
-#: MuJoCo's bound on a valid position or velocity (mjMAXVAL, as `physics.SpineBatch.diverged`).
-_MAX_VALUE = 1e10
+from .hardware import Hardware, draw, start_state
+from .model import build_model
+from .physics import MAX_VALUE
+from .plant import PlantReading, substeps
+from .rotations import mat_to_quat
 
 
 class WarpPlant:
-    """N spines as MuJoCo Warp worlds on `device` (module docstring): `plant.Plant`'s readings and steps, as torch
+    """N spines as MuJoCo Warp worlds on `device` (module docstring): a `plant.Plant` whose readings are torch
     tensors (leading axis N) of the namespace `xp` (`arrays.TorchNamespace`).
 
     Args:
@@ -46,9 +48,6 @@ class WarpPlant:
             touching). A world that overflows them ends its episode as diverged, with a warning naming them.
         graph: capture a control period as a graph (default; else launch every kernel by itself).
     """
-
-    threads = 1
-    batches = ()
 
     def __init__(
         self,
@@ -76,26 +75,31 @@ class WarpPlant:
         self.design, self.randomization = design, r
         self.n = N = n_spines
         self.xp = xp
-        # The host's one spine: `Plant.reset` draws and solves each reset there.
-        self.host = h = Plant(design, config.control_dt, r, 1, 1, config.actuation_delay, friction)
-        self.n_substeps, self.dt, self.n_spindles, self.n_moving = h.n_substeps, h.dt, h.n_spindles, h.n_moving
-        self.motor, self.friction = h.motor, h.friction
+        spine = build_model(design.spine_cfg, design.cable_set, 1)  # the one-spine model the worlds copy
+        self.h = h = spine.model.opt.timestep  # [s]
+        self.n_substeps, self.dt = substeps(config.control_dt, h)
         act = design.actuation
+        self.n_spindles, self.n_moving = act.n_spindles, design.spine_cfg.n_vertebrae - 1
+        self.motor, self.friction = design.layout.motor, 0.0
         self.per_world_mass = bool(r.mass_spread)
         self.spines = s = WarpSpines(
-            h.batches[0].spine, N, device, h.motor, act.X, act.travel, h.n_substeps, self.per_world_mass,
-            nconmax, njmax, graph,
+            spine, N, device, self.motor, act.X, act.travel, self.n_substeps, self.per_world_mass, nconmax, njmax,
+            graph,
         )  # fmt: skip
         n_c, n_s = s.n_cables, s.n_spindles
         # The drawn hardware, on the device (the drive's G, the law's K and b are these arrays).
-        self.hardware = Hardware(s.G, s.K, s.b, xp.ones((N, self.n_moving)), xp.zeros((N, 0)))
+        self.delay_s = config.actuation_delay
+        self.hardware = Hardware(
+            s.G, s.K, s.b, xp.ones((N, self.n_moving)), xp.zeros((N, 0)), xp.full(N, float(self.delay_s))
+        )
         self.phi = s.phi  # [rad] spindle angles (N, n_spindles), the drive's own
-        self.motor_torque = s.torque  # [N m] each spindle's load torque at the current state
         self._lo, self._hi = xp.asarray(act.travel[:, 0]), xp.asarray(act.travel[:, 1])
+        self._at_limit = xp.zeros((N, n_s), bool)
         # The actuation delay [timesteps] per world and the commands of the periods it reaches back.
-        self._delayed = h._delayed
-        self.delay = np.full(N, int(h.delay[0]))
-        self._history = xp.zeros((h._history.shape[0], N, n_s)) if self._delayed else None
+        self._delayed = bool(self.delay_s) or bool(r.actuation_delay)
+        self.delay = np.full(N, int(round(self.delay_s / h)))
+        most = int(round((self.delay_s + r.actuation_delay) / h)) // self.n_substeps + 2
+        self._history = xp.zeros((most, N, n_s)) if self._delayed else None
         self._rows = xp.arange(N)
         self._periods = xp.asarray(self.delay // self.n_substeps)
         # A reset's host results, per world, until `resets_done` writes them.
@@ -113,18 +117,18 @@ class WarpPlant:
 
     # --- resets (host) ---
     def reset(self, i: int, rng: np.random.Generator, start: np.ndarray | None = None) -> None:
-        """Spine i's reset (`Plant.reset`: its hardware from `rng`, at rest in equilibrium, upright or at the
-        start pose `start` [rad per gap]), computed on the host; `resets_done` writes it into world i."""
-        h = self.host
-        h.reset(0, rng, start)
-        b, hw, st = h.batches[0], h.hardware, self._staged
-        st["qpos"][i] = b.qpos[0]
-        st["rest"][i] = b.rest[0]
-        st["phi"][i] = h.phi[0]
-        st["G"][i], st["K"][i], st["b"][i] = hw.G[0], hw.stiffness[0], hw.damping[0]
-        st["mass_scale"][i] = hw.mass_scale[0]
+        """Spine i's reset (`plant.Plant.reset`: its hardware from `rng`, at rest in equilibrium, upright or at
+        the start pose `start` [rad per gap]), computed on the host; `resets_done` writes it into world i."""
+        d, r, st = self.design, self.randomization, self._staged
+        spine = draw(d, r, rng, 0.0, 0, self.delay_s)
+        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies)
+        st["qpos"][i, :, :3] = p[1:]
+        st["qpos"][i, :, 3:] = [mat_to_quat(Ri) for Ri in R[1:]]
+        st["rest"][i], st["phi"][i] = rest, phi
+        st["G"][i], st["K"][i], st["b"][i] = spine.G, spine.stiffness, spine.damping
+        st["mass_scale"][i] = spine.mass_scale
         if self._delayed:
-            self.delay[i] = h.delay[0]
+            self.delay[i] = int(round(float(spine.delay) / self.h))
         self._pending.append(int(i))
 
     def resets_done(self, idx: np.ndarray) -> None:
@@ -146,6 +150,9 @@ class WarpPlant:
         s.G[ix] = xp.asarray(st["G"][rows])
         s.K[ix] = xp.asarray(st["K"][rows])
         s.b[ix] = xp.asarray(st["b"][rows])
+        s.stalled[ix] = 0
+        self._at_limit[ix] = False
+        self.hardware.delay[ix] = xp.asarray(self.delay[rows] * self.h)
         scale = st["mass_scale"][rows]
         self.hardware.mass_scale[ix] = xp.asarray(scale)
         if self.per_world_mass:
@@ -161,10 +168,9 @@ class WarpPlant:
         s.stage()
 
     # --- stepping (device) ---
-    def step(self, command: Any) -> tuple[Any, Any]:
-        """One control period of every world (`Plant.step`): command (N, n_spindles) in [-1, 1] (a tensor on the
-        device) times the motor's max_speed [rad/s], after each world's actuation delay. Returns (spindle at a
-        travel limit, motor stalled at some timestep), (N, n_spindles) bool tensors."""
+    def advance(self, command: Any) -> PlantReading:
+        """One control period of every world (`plant.Plant.advance`): command (N, n_spindles) in [-1, 1] (a tensor
+        on the device) times the motor's max_speed [rad/s], after each world's actuation delay."""
         s = self.spines
         w = command * self.motor.max_speed
         if self._delayed:
@@ -178,26 +184,23 @@ class WarpPlant:
             s.later[:] = w  # switch 0: the command from the first timestep on
         s.period()
         phi = s.phi
-        return (phi == self._lo) | (phi == self._hi), s.stalled != 0
+        self._at_limit = (phi == self._lo) | (phi == self._hi)
+        return self.reading()
 
     # --- readings (N, ...), float64 ---
-    def tip_poses(self) -> tuple[Any, Any]:
-        """Rotations (N, 3, 3) and centroids (N, 3) [m] of the top vertebrae."""
-        f64 = self.xp.float64
-        return self.spines.tip_R.to(f64), self.spines.tip_p.to(f64)
+    def reading(self) -> PlantReading:
+        """The worlds' state (`plant.PlantReading`), float64 torch tensors on the device: the tips, the free joints,
+        the tensions, the spindles' load torques, angles, limits and stalls, divergence (`physics.MAX_VALUE`, or an
+        overflow of the contact or constraint buffers: that world's physics dropped contacts, its episode ends;
+        nconmax, njmax) and the rods' contacts."""
+        s, xp = self.spines, self.xp
+        f64 = xp.float64
+        return PlantReading(
+            s.qpos.to(f64), s.qvel.to(f64), s.tension, s.torque, s.phi, self._at_limit, s.stalled != 0,
+            self._diverged(), s.touch != 0,
+        )  # fmt: skip
 
-    def vertebra_state(self) -> tuple[Any, Any]:
-        """Free-joint positions (N, n-1, 7) [m, quaternion w x y z] and velocities (N, n-1, 6) [m/s, rad/s]."""
-        f64 = self.xp.float64
-        return self.spines.qpos.to(f64), self.spines.qvel.to(f64)
-
-    def cable_tensions(self) -> Any:
-        """Tension of every cable (N, n_cables) [N] at the current state."""
-        return self.spines.tension
-
-    def diverged(self) -> Any:
-        """(N,) bool: worlds whose state is non-finite or huge (`Plant.diverged`), or that overflowed their contact
-        or constraint buffers (their physics dropped contacts: the episode ends; nconmax, njmax)."""
+    def _diverged(self) -> Any:
         s, xp = self.spines, self.xp
         q = xp.amax(xp.abs(s.qpos_all), 1)
         v = xp.amax(xp.abs(s.qvel_all), 1)
@@ -209,14 +212,9 @@ class WarpPlant:
                 f"(nconmax {s.nconmax}, njmax {s.njmax} per world); their episodes end as diverged: raise nconmax or "
                 "njmax (vector env options)",
                 RuntimeWarning,
-                stacklevel=2,
+                stacklevel=3,
             )
-        return ~((q < _MAX_VALUE) & (v < _MAX_VALUE)) | overflow
-
-    def rods_touch(self) -> Any:
-        """(N,) bool: worlds whose neighbouring vertebrae's rods touch (a contact)."""
-        return self.spines.touch != 0
+        return ~((q < MAX_VALUE) & (v < MAX_VALUE)) | overflow
 
     def close(self) -> None:
-        """Release the host plant."""
-        self.host.close()
+        """Nothing to release (the worlds go with the object)."""

@@ -33,9 +33,9 @@ import mujoco
 import numpy as np
 
 from ultra_spine_env.config import SpineConfig, load_spine_config
+from ultra_spine_env.design import SpineDesign
 from ultra_spine_env.errors import ForwardStaticsError
 from ultra_spine_env.physics import SpinePhysics
-from ultra_spine_env.plant import SpineDesign
 
 from ._common import interleave, limit_threads, one_core, script_main
 

@@ -21,10 +21,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ultra_spine_env.design import CORRECTION_CUTOFF, CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.errors import ForwardStaticsError
 from ultra_spine_env.observation import ObservationStructure
-from ultra_spine_env.plant import CORRECTION_CUTOFF, CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
 from ultra_spine_env.rotations import quat_to_mat
 
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law

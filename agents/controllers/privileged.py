@@ -19,9 +19,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from ultra_spine_env.design import SpineDesign
 from ultra_spine_env.errors import ForwardStaticsError
 from ultra_spine_env.observation import ObservationStructure
-from ultra_spine_env.plant import SpineDesign
 
 from .baselines import IKFeedback
 from .oracle import episode_oracle

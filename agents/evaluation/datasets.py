@@ -28,7 +28,7 @@ import gymnasium as gym
 import numpy as np
 
 import ultra_spine_env
-from ultra_spine_env.core import gear_ratio_error_of
+from ultra_spine_env.entries import gear_ratio_error_of
 from ultra_spine_env.errors import ConfigError
 
 from .paired import ControllerSpec

@@ -27,8 +27,8 @@ from collections.abc import Sequence
 import gymnasium as gym
 import numpy as np
 
+from ultra_spine_env.design import SpineDesign
 from ultra_spine_env.errors import InfeasibleStatics
-from ultra_spine_env.plant import SpineDesign
 
 LAYOUTS = ("columns", "prototype")
 #: Bend's workspace: |theta_x|, |theta_y| <= 0.15 rad per gap.

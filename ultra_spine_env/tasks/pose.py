@@ -11,9 +11,10 @@ from typing import Any
 import numpy as np
 
 from ..arrays import NUMPY
-from ..observation import Entry
-from ..plant import Pose, SpineDesign
-from .base import Task, pose_errors, tip_errors
+from ..design import Pose, SpineDesign
+from ..observation import Carry, Entry
+from ..rotations import mat_to_quat_batch, quat_error_matrix
+from .base import Task, tip_errors
 
 SPINDLE_CORRECTION = (
     "the tip error (rotation vector, position difference) mapped to spindle angles by "
@@ -52,7 +53,8 @@ class PoseTask(Task):
         weights: reward term weights, by name.
         n_spines: N.
         spindle_correction: observe the tip error mapped to spindle angles (`correction_map`).
-        correction_integral: observe that correction's time integral (`CORRECTION_INTEGRAL`), kept here.
+        correction_integral: observe that correction's time integral (`CORRECTION_INTEGRAL`), a carried entry.
+        episode_steps: the episode's length in control steps (truncation; None: no end).
         xp: the array namespace of the per-spine state (`ultra_spine_env.arrays`: numpy, or torch on the warp
             backend's device); a reset's statics run in numpy on the host and write their rows into it.
     """
@@ -71,11 +73,12 @@ class PoseTask(Task):
         n_spines: int = 1,
         spindle_correction: bool = False,
         correction_integral: bool = False,
+        episode_steps: int | None = None,
         xp: Any = NUMPY,
     ):
         self.xp = xp
         self.name = name
-        super().__init__(weights)
+        super().__init__(weights, episode_steps)
         self.design = design
         self.n = N = n_spines
         s = design.n_spindles
@@ -85,20 +88,18 @@ class PoseTask(Task):
         self.psi_max = psi_max if name.endswith("twist") else 0.0
         self.success_orientation = success_orientation
         self.success_position = success_position
+        self._thresholds = (xp.asarray(success_orientation), xp.asarray(success_position))  # 0-d: quicker
         #: The divisors of the tip errors in threshold units: success_orientation [rad] x 3, success_position [m] x 3.
         self.error_scales = np.array([success_orientation] * 3 + [success_position] * 3)
         #: The orientation [rad] and position [m] errors below which `correction_integral` integrates.
         self.integral_gate = (INTEGRAL_GATE * success_orientation, INTEGRAL_GATE * success_position)
         self.target = xp.zeros((N, 3))  # [rad per gap]
         self.target_phi = xp.zeros((N, s))  # [rad] the targets' nominal spindle angles
-        self.ref_R = xp.zeros((N, 2, 3, 3))  # the target's and the family pose's top vertebra
+        self.ref_E = xp.zeros((N, 2, 4, 4))  # the target's and the family pose's top vertebra (quat_error_matrix)
         self.ref_p = xp.zeros((N, 2, 3))  # [m]
         #: (N, n_spindles, 6) map of the tip error to a spindle correction at each target, or None.
         self.correction_map = xp.zeros((N, s, 6)) if spindle_correction or correction_integral else None
-        #: (N, n_spindles) [rad s] the correction's integral since each reset, or None.
-        self.integral = xp.zeros((N, s)) if correction_integral else None
         self._poses: list[tuple[Pose, Pose]] = [None] * N  # (target pose, family pose) per spine
-        self._refs_one: list = [None] * N  # per spine, `pose_errors`' references (the scalar path of one spine)
         self.reset(0, np.zeros((1, 3)) if self.tracks else np.zeros(3))
         for name in self.per_spine:  # every spine starts as the first (upright), until its reset
             value = getattr(self, name)
@@ -108,7 +109,7 @@ class PoseTask(Task):
                 value[1:] = value[0]
 
     #: The attributes that hold one row or item per spine (every spine starts as the first, until its reset).
-    per_spine = ("target", "target_phi", "ref_R", "ref_p", "correction_map", "integral", "_poses", "_refs_one")
+    per_spine = ("target", "target_phi", "ref_E", "ref_p", "correction_map", "_poses")
 
     def observation_entries(self) -> list[Entry]:
         """The task's part of the observation, each entry with its value (`ultra_spine_env.core`)."""
@@ -128,15 +129,20 @@ class PoseTask(Task):
         if self.spindle_correction:
             entries.append(Entry("spindle_correction", n, "rad", SPINDLE_CORRECTION, lambda q: q.correction))
         if self.correction_integral:
+            gate_rot, gate_pos = self.integral_gate
+            xp = self.xp
+
+            def integrate(q, before):
+                """Add correction * dt [rad s] to the integrals of the spines past their first step and within the
+                gate (`INTEGRAL_GATE`)."""
+                on = (q.steps > 0) & (q.orientation_error < gate_rot) & (q.position_error < gate_pos)
+                return xp.where(xp.reshape(on, (-1, 1)), before + q.correction * q.dt, before)
+
+            carry = Carry(lambda q: xp.zeros((q.n, n)), integrate)
             entries.append(
-                Entry(
-                    "correction_integral",
-                    n,
-                    "rad s",
-                    CORRECTION_INTEGRAL,
-                    lambda q: self.integrate(q.correction, q.orientation_error, q.position_error, q.steps, q.dt, q.idx),
-                )
-            )
+                Entry("correction_integral", n, "rad s", CORRECTION_INTEGRAL, _carried("correction_integral"),
+                      carry=carry)
+            )  # fmt: skip
         return entries
 
     def _error_entries(self) -> list[Entry]:
@@ -212,61 +218,61 @@ class PoseTask(Task):
         self._poses[i] = (pose, family)
         if self.correction_map is not None:
             self.correction_map[i] = xp.asarray(d.tip_correction_map(phi, pose))
-        if self.integral is not None:
-            self.integral[i] = 0.0
         (Rt, pt), (Rf, pf) = pose, family
-        self.ref_R[i], self.ref_p[i] = xp.asarray(np.array((Rt[-1], Rf[-1]))), xp.asarray(np.array((pt[-1], pf[-1])))
-        self._refs_one[i] = (self.ref_R[i], None, [pt[-1].tolist(), pf[-1].tolist()])
+        self.ref_E[i] = xp.asarray(quat_error_matrix(mat_to_quat_batch(np.array((Rt[-1], Rf[-1])))))
+        self.ref_p[i] = xp.asarray(np.array((pt[-1], pf[-1])))
 
-    def advance(self) -> None:
-        """Every spine took a step (a set-point does not move)."""
-
-    def target_pose(self, i: int = 0) -> Pose:
-        """Spine i's target pose: every vertebra's (R, p) [m] (the reachable pose of its target)."""
+    def target_pose(self, i: int = 0, step: int = 0) -> Pose:
+        """Spine i's target pose at control step `step` of its episode: every vertebra's (R, p) [m] (the reachable
+        pose of its target; a set-point's at every step)."""
         return self._poses[i][0]
 
-    def family_pose(self, i: int = 0) -> Pose:
-        """The pose family pose of spine i's target (R, p) [m]."""
+    def family_pose(self, i: int = 0, step: int = 0) -> Pose:
+        """The pose family pose of spine i's target (R, p) [m] at control step `step`."""
         return self._poses[i][1]
 
     # --- what a step reads (spines `idx`; None: all) ---
-    def current(self, idx=None) -> tuple[np.ndarray, np.ndarray]:
-        """(targets (n, 3) [rad per gap], their nominal spindle angles (n, n_spindles) [rad]) now."""
+    def current(self, idx=None, steps=None) -> tuple[Any, Any]:
+        """(targets (n, 3) [rad per gap], their nominal spindle angles (n, n_spindles) [rad]) at control steps
+        `steps` (n,) of the episodes (a set-point's at every step)."""
         if idx is None:
             return self.target, self.target_phi
         return self.target[idx], self.target_phi[idx]
 
-    def preview(self, idx=None) -> np.ndarray:
-        """A set-point has no preview."""
-        raise AttributeError("a set-point task has no preview")
-
-    def tip_errors(self, R_tip: np.ndarray, p_tip: np.ndarray, idx=None) -> tuple[np.ndarray, ...]:
-        """For tips R (n, 3, 3), p (n, 3) of the spines `idx`: orientation and position errors [rad, m] (n,),
-        rotation vector + position difference (n, 6) against the target pose, and the two errors against
-        the family pose (`tasks.base.tip_errors`)."""
+    def references(self, idx=None, steps=None) -> tuple[Any, Any]:
+        """The top vertebra's poses to measure the tip against at control steps `steps`, of the target pose and the
+        family pose: their `rotations.quat_error_matrix` (n, 2, 4, 4) and centroids (n, 2, 3) [m]."""
         if idx is None:
-            return tip_errors(R_tip, p_tip, self.ref_R, self.ref_p, self.xp)
-        return tip_errors(R_tip, p_tip, self.ref_R[idx], self.ref_p[idx], self.xp)
+            return self.ref_E, self.ref_p
+        return self.ref_E[idx], self.ref_p[idx]
 
-    def tip_errors_one(self, R_tip: np.ndarray, p_tip: np.ndarray, i: int) -> tuple:
-        """`tip_errors` of spine i alone, tip R (3, 3), p (3,): Python floats and the 6 errors as a list."""
-        (a, d, e), (fa, fd, _) = pose_errors(R_tip, p_tip, self._refs_one[i])
-        return a, d, e, fa, fd
+    def quantities(self, q_tip: Any, p_tip: Any, steps: Any, idx=None) -> dict[str, Any]:
+        """The task's part of a step's `StepQuantities` for tips q (n, 4) (quaternions w x y z), p (n, 3) [m] of
+        the spines `idx` (None: all) at control steps `steps` (n,) of their episodes: the tip errors against the
+        target pose and the family pose (`tasks.base.tip_errors`), success, the targets now and their correction
+        maps."""
+        ref_E, ref_p = self.references(idx, steps)
+        e_rot, e_pos, errors, f_rot, f_pos = tip_errors(q_tip, p_tip, ref_E, ref_p, self.xp)
+        target, target_phi = self.current(idx, steps)
+        maps = self.correction_map
+        return {
+            "orientation_error": e_rot,
+            "position_error": e_pos,
+            "tip_errors": errors,
+            "family_orientation_error": f_rot,
+            "family_position_error": f_pos,
+            "success": self.is_success(e_rot, e_pos),
+            "target": target,
+            "target_phi": target_phi,
+            "correction_map": maps if maps is None or idx is None else maps[idx],
+        }
 
     def is_success(self, orientation_error, position_error):
         """Both tip errors [rad, m] under the success thresholds (elementwise)."""
-        return (orientation_error < self.success_orientation) & (position_error < self.success_position)
+        rot, pos = self._thresholds
+        return (orientation_error < rot) & (position_error < pos)
 
-    def correction(self, errors: np.ndarray, idx=None) -> np.ndarray:
-        """The spindle correction [rad] (n, n_spindles) of tip errors (n, 6) (`correction_map`)."""
-        M = self.correction_map if idx is None else self.correction_map[idx]
-        return self.xp.sum(M * errors[:, None, :], -1)
 
-    def integrate(self, correction: np.ndarray, orientation_error, position_error, steps, dt: float, idx=None):
-        """Add correction * dt [rad s] to the integrals of the spines `idx` that are past their first step and
-        within the gate (`INTEGRAL_GATE`); returns their integrals (n, n_spindles)."""
-        on = (steps > 0) & (orientation_error < self.integral_gate[0]) & (position_error < self.integral_gate[1])
-        rows = slice(None) if idx is None else idx
-        current = self.integral[rows]
-        self.integral[rows] = self.xp.where(self.xp.reshape(on, (-1, 1)), current + correction * dt, current)
-        return self.integral[rows]
+def _carried(name: str):
+    """An entry's value that is its carried state after the step (`observation.Carry`)."""
+    return lambda q: q.carried[name]

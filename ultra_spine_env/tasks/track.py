@@ -22,10 +22,9 @@ from typing import Any
 import numpy as np
 
 from ..arrays import NUMPY
+from ..design import Pose, SpineDesign
 from ..observation import Entry
-from ..plant import Pose, SpineDesign
-from ..rotations import exp_map, log_map_batch
-from .base import pose_errors, tip_errors
+from ..rotations import exp_map, log_map_batch, mat_to_quat_batch, quat_error_matrix
 from .pose import PoseTask, _tip_errors
 
 
@@ -39,7 +38,7 @@ class TrackTask(PoseTask):
         theta_max, psi_max: the workspace box of the random references [rad per gap].
         success_orientation, success_position: thresholds of `is_success` [rad], [m].
         weights: reward term weights.
-        control_dt: the control period [s]; steps: the episode's length in control periods.
+        control_dt: the control period [s]; steps: the reference's length in control periods (the episode's).
         profile, waypoints, bend_amplitude, max_speed_fraction, knot_spacing [s], preview [s]: the
             reference (module docstring).
     """
@@ -64,6 +63,7 @@ class TrackTask(PoseTask):
         knot_spacing: float = 0.2,
         preview: tuple[float, ...] = (0.1, 0.2, 0.4),
         n_spines: int = 1,
+        episode_steps: int | None = None,
         xp: Any = NUMPY,
     ):
         self.xp = xp
@@ -84,23 +84,30 @@ class TrackTask(PoseTask):
         self.ref_theta = xp.zeros((N, S, 3))  # [rad per gap] each spine's reference at every step
         self.ref_phi = xp.zeros((N, S, s))  # [rad] its nominal spindle angles (the feed-forward command)
         self.ref_preview = xp.zeros((N, S, s * len(self.preview_times)))
-        self.refs_R = xp.zeros((N, S, 2, 3, 3))  # the reachable and the family pose's top vertebra
+        self.refs_E = xp.zeros((N, S, 2, 4, 4))  # the reachable and the family pose's top vertebra (quat_error_matrix)
         self.refs_p = xp.zeros((N, S, 2, 3))
-        self.step_index = xp.zeros(N, dtype=xp.int64)  # each spine's control step along its reference
         self.waypoints_value: list[np.ndarray] = [np.zeros((0, 3))] * N
         self.reference_scale = np.ones(N)
         self._knots: list = [None] * N  # (knot times, reachable poses, family poses) per spine
         super().__init__(
-            design, name, theta_max, psi_max, success_orientation, success_position, weights, n_spines, xp=xp
+            design,
+            name,
+            theta_max,
+            psi_max,
+            success_orientation,
+            success_position,
+            weights,
+            n_spines,
+            episode_steps=episode_steps,
+            xp=xp,
         )
 
     per_spine = PoseTask.per_spine + (
         "ref_theta",
         "ref_phi",
         "ref_preview",
-        "refs_R",
+        "refs_E",
         "refs_p",
-        "step_index",
         "reference_scale",
         "waypoints_value",
         "_knots",
@@ -122,7 +129,7 @@ class TrackTask(PoseTask):
                 n * len(self.preview_times),
                 "rad",
                 f"the reference's nominal spindle angles {', '.join(f'{t:g}' for t in self.preview_times)} s ahead",
-                lambda q: self.preview(q.idx),
+                lambda q: q.preview,
             ),
             Entry(
                 "tip_rotation_error",
@@ -210,12 +217,12 @@ class TrackTask(PoseTask):
         self.ref_theta[i] = xp.asarray(self.reference(t, waypoints, scale))
         self.ref_phi[i] = xp.asarray(ref_phi)
         (R, p), (FR, Fp) = _interp_poses(t, t_knots, poses), _interp_poses(t, t_knots, families)
-        self.refs_R[i, :, 0], self.refs_p[i, :, 0] = xp.asarray(R[:, -1]), xp.asarray(p[:, -1])
-        self.refs_R[i, :, 1], self.refs_p[i, :, 1] = xp.asarray(FR[:, -1]), xp.asarray(Fp[:, -1])
+        self.refs_E[i, :, 0] = xp.asarray(quat_error_matrix(mat_to_quat_batch(R[:, -1])))
+        self.refs_E[i, :, 1] = xp.asarray(quat_error_matrix(mat_to_quat_batch(FR[:, -1])))
+        self.refs_p[i, :, 0], self.refs_p[i, :, 1] = xp.asarray(p[:, -1]), xp.asarray(Fp[:, -1])
         preview = np.concatenate([ref_phi[np.minimum(np.arange(n) + k, n - 1)] for k in self._offsets], 1)
         self.ref_preview[i] = xp.asarray(preview)
         self._knots[i] = (t_knots, poses, families)
-        self.step_index[i] = 0
 
     def _phi_of(self, theta: np.ndarray) -> np.ndarray:
         d = self.design
@@ -240,46 +247,47 @@ class TrackTask(PoseTask):
             Fp.append(family[1])
         return np.array(phis), (np.array(Rs), np.array(ps)), (np.array(FR), np.array(Fp))
 
-    def advance(self) -> None:
-        """Every spine took a step: the references move on (held at the episode's end)."""
-        self.xp.minimum_into(self.step_index + 1, self.ref_theta.shape[1] - 1, self.step_index)
+    def _rows(self, idx, steps):
+        """The rows of the spines `idx` (None: all) and their steps along the reference (held at its end)."""
+        xp = self.xp
+        rows = xp.arange(self.ref_theta.shape[0]) if idx is None else xp.asarray(idx)
+        return rows, xp.minimum(steps, self.ref_theta.shape[1] - 1)
 
-    def _rows(self, idx):
-        rows = self.xp.arange(len(self.step_index)) if idx is None else self.xp.asarray(idx)
-        return rows, self.step_index[rows]
-
-    def current(self, idx=None) -> tuple[np.ndarray, np.ndarray]:
-        """(the references now (n, 3) [rad per gap], their nominal spindle angles (n, n_spindles) [rad])."""
-        rows, k = self._rows(idx)
+    def current(self, idx=None, steps=None) -> tuple[Any, Any]:
+        """(the references at control steps `steps` (n, 3) [rad per gap], their nominal spindle angles (n,
+        n_spindles) [rad])."""
+        rows, k = self._rows(idx, steps)
         return self.ref_theta[rows, k], self.ref_phi[rows, k]
 
-    def preview(self, idx=None) -> np.ndarray:
-        """The references' nominal spindle angles `preview_times` ahead, (n, n_spindles * len(preview_times))."""
-        rows, k = self._rows(idx)
+    def references(self, idx=None, steps=None) -> tuple[Any, Any]:
+        """As `PoseTask.references`, the reference's poses at control steps `steps`."""
+        rows, k = self._rows(idx, steps)
+        return self.refs_E[rows, k], self.refs_p[rows, k]
+
+    def preview(self, idx=None, steps=None) -> Any:
+        """The references' nominal spindle angles `preview_times` ahead of control steps `steps`, (n, n_spindles *
+        len(preview_times))."""
+        rows, k = self._rows(idx, steps)
         return self.ref_preview[rows, k]
 
-    def tip_errors(self, R_tip: np.ndarray, p_tip: np.ndarray, idx=None) -> tuple[np.ndarray, ...]:
-        """As `PoseTask.tip_errors`, against each spine's reference at its current step."""
-        rows, k = self._rows(idx)
-        return tip_errors(R_tip, p_tip, self.refs_R[rows, k], self.refs_p[rows, k], self.xp)
+    def quantities(self, q_tip: Any, p_tip: Any, steps: Any, idx=None) -> dict[str, Any]:
+        """`PoseTask.quantities`, against the reference at control steps `steps`, with its preview."""
+        out = super().quantities(q_tip, p_tip, steps, idx)
+        out["preview"] = self.preview(idx, steps)
+        return out
 
-    def tip_errors_one(self, R_tip: np.ndarray, p_tip: np.ndarray, i: int) -> tuple:
-        """`tip_errors` of spine i alone, against its reference now: Python floats and the 6 errors as a list."""
-        k = self.step_index[i]
-        p = self.refs_p[i, k]
-        (a, d, e), (fa, fd, _) = pose_errors(R_tip, p_tip, (self.refs_R[i, k], None, p.tolist()))
-        return a, d, e, fa, fd
-
-    def target_pose(self, i: int = 0) -> Pose:
-        """Spine i's reference pose now: every vertebra's (R, p) [m]."""
+    def target_pose(self, i: int = 0, step: int = 0) -> Pose:
+        """Spine i's reference pose at control step `step`: every vertebra's (R, p) [m]."""
         t_knots, poses, _ = self._knots[i]
-        R, p = _interp_poses(np.array([int(self.step_index[i]) * self.control_dt]), t_knots, poses)
+        t = min(step, self.ref_theta.shape[1] - 1) * self.control_dt
+        R, p = _interp_poses(np.array([t]), t_knots, poses)
         return R[0], p[0]
 
-    def family_pose(self, i: int = 0) -> Pose:
-        """The pose family pose of spine i's reference now (R, p) [m]."""
+    def family_pose(self, i: int = 0, step: int = 0) -> Pose:
+        """The pose family pose of spine i's reference at control step `step` (R, p) [m]."""
         t_knots, _, families = self._knots[i]
-        R, p = _interp_poses(np.array([int(self.step_index[i]) * self.control_dt]), t_knots, families)
+        t = min(step, self.ref_theta.shape[1] - 1) * self.control_dt
+        R, p = _interp_poses(np.array([t]), t_knots, families)
         return R[0], p[0]
 
 

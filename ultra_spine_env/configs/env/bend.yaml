@@ -4,6 +4,7 @@ cable_model: routed       # the prototype's cables: the spindles wind routed cab
 layout: columns           # configs/actuation/<name>.yaml
 task: bend                # targets (theta_x, theta_y), psi = 0
 control_dt: 0.02          # [s] control period (5 MuJoCo steps of the routed spine's 4 ms)
+episode_duration: 5.0     # [s] the episode's length: the task truncates it here (250 control periods)
 start: neutral            # default reset start: neutral | ik
 observe_tensions: false   # the prototype has no force sensors
 observe_scaled_errors: true  # the tip errors in units of the success thresholds, through tanh, too

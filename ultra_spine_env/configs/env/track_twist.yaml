@@ -4,6 +4,7 @@ cable_model: routed       # the prototype's cables: the spindles wind routed cab
 layout: bend_twist        # configs/actuation/<name>.yaml
 task: track_twist         # a reference (theta_x, theta_y, psi)(t) to follow
 control_dt: 0.02          # [s] control period (5 MuJoCo steps of the routed spine's 4 ms)
+episode_duration: 5.0     # [s] the episode's length: the task truncates it here (250 control periods)
 start: neutral            # default reset start: neutral | ik
 observe_tensions: false   # the prototype has no force sensors
 observe_scaled_errors: true  # the tip errors in units of the success thresholds, through tanh, too
@@ -26,7 +27,6 @@ randomization:            # all off here; training configs switch them on
   observation_noise: 0.0  # std of Gaussian noise added to every observation entry
 track:                    # the reference to follow (ultra_spine_env.tasks.track)
   profile: random         # random (a spline from upright through waypoints) | bend_and_return (the MPC work's)
-  duration: 5.0           # [s] the reference's length: the episode's
   waypoints: 2            # of a random reference, drawn in the workspace
   bend_amplitude: 0.12    # [rad per gap] largest theta_x of bend_and_return
   max_speed_fraction: 0.6 # a reference is slowed until its nominal spindle angles move at most 0.6 max_speed
