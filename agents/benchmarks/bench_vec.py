@@ -26,6 +26,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 
+import ultra_spine_env
 from ultra_spine_env.vector import usable_cpus
 
 from ._common import interleave, script_main
@@ -84,19 +85,45 @@ def run(
     threads: tuple[int, ...] | None = None,
     n_workers: int = 2,
 ) -> dict:
-    import multiprocessing as mp
-
-    from mujoco import rollout
-    from stable_baselines3.common.vec_env import SubprocVecEnv
-
-    import ultra_spine_env
-    from ultra_spine_env.vector import UltraSpineVectorEnv
-
+    """Every figure of the module docstring for `env_id`, its blocks interleaved for `seconds` [s]: the native
+    vector env of each N in `sizes` on each thread count in `threads` (default 1..cores; none over N), and
+    SB3's `SubprocVecEnv` and the capacity probes with `n_workers` processes."""
     cores = usable_cpus()
     threads = tuple(threads or range(1, cores + 1))
     config = ultra_spine_env.ENV_IDS[env_id]
     single = gym.make(env_id)
     single.reset(seed=0)
+    n_sub = single.unwrapped.plant.n_substeps
+    blocks = _single_blocks(single)
+    vectors = _native_envs(config, sizes, threads)
+    blocks.update({f"native_{n}x{t}": _vector_block(venv, n) for (n, t), venv in vectors.items()})
+    # Threads against mujoco.rollout on the headline batch's models (no cable law in either).
+    head = vectors.get((HEADLINE_N, max(threads))) or vectors[max(vectors)]
+    pool, roll, no_law = _no_law_blocks(head, n_sub)
+    blocks.update(no_law)
+    # SubprocVecEnv and the machine's capacity for two processes.
+    probes, subproc, parallel = _parallel_blocks(env_id, n_workers)
+    blocks.update(parallel)
+    try:
+        for block in blocks.values():
+            block()  # warm-up
+        r = interleave(blocks, seconds)
+    finally:
+        for conn, proc in probes:
+            conn.send(None)
+            proc.join(timeout=10)
+        subproc.close()
+        pool.shutdown()
+        roll.close()
+        for venv in vectors.values():
+            venv.close()
+        single.close()
+    return _figures({k: v["wall_rate"] for k, v in r.items()}, vectors, threads, env_id, cores, n_sub, n_workers)
+
+
+def _single_blocks(single) -> dict:
+    """The blocks of the single env `single` (`BLOCK_ENV_STEPS` env steps) and of MuJoCo alone on its model
+    (a quarter as many env steps' substeps, one thread, no cable law)."""
     u = single.unwrapped
     m = u.physics.model
     n_sub = u.plant.n_substeps
@@ -116,8 +143,15 @@ def run(
             mujoco.mj_step(m, raw, n_sub)
         return (BLOCK_ENV_STEPS // 4) * n_sub
 
+    return {"single": single_block, "raw": raw_block}
+
+
+def _native_envs(config, sizes: tuple[int, ...], threads: tuple[int, ...]) -> dict:
+    """The native vector envs of `config`, reset, keyed by (N, threads) for N in `sizes` and each thread count
+    in `threads` up to N."""
+    from ultra_spine_env.vector import UltraSpineVectorEnv
+
     vectors = {}
-    blocks = {"single": single_block, "raw": raw_block}
     for n in sizes:
         for t in threads:
             if t > n:
@@ -125,9 +159,15 @@ def run(
             venv = UltraSpineVectorEnv(n, config, threads=t)
             venv.reset(seed=0)
             vectors[n, t] = venv
-            blocks[f"native_{n}x{t}"] = _vector_block(venv, n)
-    # Threads against mujoco.rollout on the headline batch's models (no cable law in either).
-    head = vectors.get((HEADLINE_N, max(threads))) or vectors[max(vectors)]
+    return vectors
+
+
+def _no_law_blocks(head, n_sub: int) -> tuple[ThreadPoolExecutor, object, dict]:
+    """One timestep (`n_sub` substeps) of every model of the vector env `head` from its current state, by MuJoCo
+    calls on a thread pool and by `mujoco.rollout`, neither with the cable law. Returns (the pool, the
+    rollout, the blocks), the first two to close after the timing."""
+    from mujoco import rollout
+
     models = [b.model for b in head.batches]
     datas = [b.data for b in head.batches]
     pool = ThreadPoolExecutor(len(models))
@@ -150,9 +190,17 @@ def run(
         roll.rollout(models, roll_datas, np.stack(state0), nstep=n_sub)
         return spines
 
-    blocks["threads_no_law"] = threads_block
-    blocks["rollout_no_law"] = rollout_block
-    # SubprocVecEnv and the machine's capacity for two processes.
+    return pool, roll, {"threads_no_law": threads_block, "rollout_no_law": rollout_block}
+
+
+def _parallel_blocks(env_id: str, n_workers: int) -> tuple[list, object, dict]:
+    """SB3's `SubprocVecEnv` with `n_workers` forked workers, and `n_workers` capacity probes (`_stepper`)
+    stepped one alone and all together. Returns (the probes' (pipe, process), the SubprocVecEnv, the blocks),
+    the first two to stop after the timing."""
+    import multiprocessing as mp
+
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
     ctx = mp.get_context("fork")
     probes = []
     for _ in range(n_workers):
@@ -178,22 +226,19 @@ def run(
 
         return block
 
-    blocks.update(subproc=subproc_block, one_process=probe(1), processes=probe(n_workers))
-    try:
-        for block in blocks.values():
-            block()  # warm-up
-        r = interleave(blocks, seconds)
-    finally:
-        for conn, proc in probes:
-            conn.send(None)
-            proc.join(timeout=10)
-        subproc.close()
-        pool.shutdown()
-        roll.close()
-        for venv in vectors.values():
-            venv.close()
-        single.close()
-    rate = {k: v["wall_rate"] for k, v in r.items()}
+    return probes, subproc, {"subproc": subproc_block, "one_process": probe(1), "processes": probe(n_workers)}
+
+
+def _figures(
+    rate: dict[str, float],
+    vectors: dict,
+    threads: tuple[int, ...],
+    env_id: str,
+    cores: int,
+    n_sub: int,
+    n_workers: int,
+) -> dict:
+    """The figures of the blocks' wall-clock `rate` (units per second, by block name) against each other."""
     one = rate["single"]
     capacity = rate["processes"] / rate["one_process"]
     native = {f"{n}x{t}": rate[f"native_{n}x{t}"] for n, t in vectors}
