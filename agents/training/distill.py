@@ -182,17 +182,8 @@ def distill(
     d = cfg.distill
     if d is None:
         raise ValueError("the config has no distill section")
-    teacher = Teacher(d.teacher, _spine_envs(venv))
-    policy = model.policy
-    gamma = float(getattr(model, "gamma", 0.99))
+    dagger = _Dagger(cfg, model, venv)
     n_envs = venv.num_envs
-    obs_dim = venv.observation_space.shape[0]
-    act_dim = venv.action_space.shape[0]
-    buffer = _Buffer(d.buffer_size, obs_dim, act_dim)
-    critic = [p for n, p in policy.named_parameters() if n.startswith(("mlp_extractor.value_net", "value_net"))]
-    actor = [p for n, p in policy.named_parameters() if n != "log_std" and all(p is not q for q in critic)]
-    optimizers = (torch.optim.Adam(actor, lr=d.learning_rate), torch.optim.Adam(critic, lr=d.learning_rate))
-    rng = np.random.default_rng(cfg.seed)
     eval_env = make_vec_env(cfg, cfg.eval_episodes, VALIDATION_SEED, kind="native")
     if cfg.normalize:
         eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, clip_obs=10.0, training=False)
@@ -202,75 +193,132 @@ def distill(
     previous = run.curve()
     wall0 = previous[-1]["wall_s"] if previous else 0.0
     start = time.perf_counter()
+
+    def wall_s() -> float:
+        """The run's wall-clock time [s], its earlier parts included (the curve's `wall_s`)."""
+        return wall0 + time.perf_counter() - start
+
     steps, next_eval = 0, cfg.eval_freq
     total = min(d.n_timesteps, cfg.n_timesteps)
-
-    def round_at(steps: int) -> None:
-        point = validation_round(model, eval_env, venv)
-        point = {"timesteps": int(steps), "wall_s": wall0 + time.perf_counter() - start, **point, "phase": "distill"}
-        run.append_curve_point(point)
-        for key in ("success_rate", "orientation_error_mean", "position_error_mean", "return_mean"):
-            logger.record(f"eval/{key}", point[key])
-        logger.dump(steps)
-        if report is not None:
-            report(point)
-        if log is not None:
-            log(
-                f"distill {steps} steps, {point['wall_s'] / 60:.1f} min: validation success "
-                f"{point['success_rate']:.2f}, "
-                f"{point['orientation_error_mean'] * 1e3:.1f} mrad"
-            )
-
-    def share(steps: int) -> float:
-        return d.expert_share * max(0.0, 1.0 - steps / d.expert_share_steps)
-
     try:
         obs = venv.reset()
         raw = venv.get_original_obs() if isinstance(venv, VecNormalize) else obs
         starts = np.ones(n_envs, bool)
-        expert_drives = rng.random(n_envs) < share(0)
+        expert_drives = dagger.rng.random(n_envs) < dagger.share(0)
         box_s = 60.0 * cfg.max_minutes if cfg.max_minutes else np.inf
-        while steps < total and wall0 + time.perf_counter() - start < box_s:
+        while steps < total and wall_s() < box_s:
             T = min(ROLLOUT_STEPS, -(-(total - steps) // n_envs))
-            seg_obs = np.zeros((T, n_envs, obs_dim), np.float32)
-            seg_act = np.zeros((T, n_envs, act_dim), np.float32)
-            seg_rew = np.zeros((T, n_envs), np.float32)
-            seg_done = np.zeros((T, n_envs), np.float32)
-            for t in range(T):
-                expert = teacher.act(raw, starts)
-                with torch.no_grad():
-                    student, _ = policy.predict(_normalize(venv, raw), deterministic=True)
-                actions = np.where(expert_drives[:, None], expert, student)
-                seg_obs[t], seg_act[t] = raw, expert
-                obs, rewards, dones, infos = venv.step(actions)
-                rewards = np.asarray(rewards, np.float32).copy()
-                for i in np.flatnonzero(dones):
-                    if infos[i].get("TimeLimit.truncated") and "terminal_observation" in infos[i]:
-                        rewards[i] += gamma * _value(policy, infos[i]["terminal_observation"][None])[0]
-                seg_rew[t], seg_done[t] = rewards, dones
-                raw = venv.get_original_obs() if isinstance(venv, VecNormalize) else obs
-                starts = np.asarray(dones, bool)
-                if starts.any():
-                    expert_drives[starts] = rng.random(int(starts.sum())) < share(steps + (t + 1) * n_envs)
+            segment, raw, starts = dagger.rollout(raw, starts, expert_drives, steps, T)
             steps += T * n_envs
-            returns = discounted_returns(seg_rew, seg_done, _value(policy, _normalize(venv, raw)), gamma)
-            buffer.add(seg_obs.reshape(-1, obs_dim), seg_act.reshape(-1, act_dim), returns.reshape(-1))
-            actor_loss, critic_loss = _regress(policy, optimizers, venv, buffer, d.gradient_steps, d.batch_size, rng)
+            actor_loss, critic_loss = dagger.update(segment, raw)
             logger.record("distill/actor_loss", actor_loss)
             logger.record("distill/critic_loss", critic_loss)
-            logger.record("distill/expert_share", share(steps))
+            logger.record("distill/expert_share", dagger.share(steps))
             logger.dump(steps)
-            last = steps >= total or wall0 + time.perf_counter() - start >= box_s
+            last = steps >= total or wall_s() >= box_s
             if steps >= next_eval or last:
-                round_at(steps)
+                _validation_point(model, eval_env, venv, run, logger, steps, wall_s, report, log)
                 next_eval = (steps // cfg.eval_freq + 1) * cfg.eval_freq
     finally:
         eval_env.close()
         logger.close()
     with torch.no_grad():
-        policy.log_std.fill_(d.log_std)
+        dagger.policy.log_std.fill_(d.log_std)
     model.num_timesteps = steps
     return steps
+
+
+class _Dagger:
+    """A distillation's learning side: the teacher, the student's policy and its two optimisers (actor,
+    critic), the aggregate of samples and the random draws (who drives an episode, the batches)."""
+
+    def __init__(self, cfg: TrainConfig, model: BaseAlgorithm, venv: VecEnv):
+        d = cfg.distill
+        self.d, self.venv = d, venv
+        self.teacher = Teacher(d.teacher, _spine_envs(venv))
+        self.policy = policy = model.policy
+        self.gamma = float(getattr(model, "gamma", 0.99))
+        self.n_envs = venv.num_envs
+        self.obs_dim = venv.observation_space.shape[0]
+        self.act_dim = venv.action_space.shape[0]
+        self.buffer = _Buffer(d.buffer_size, self.obs_dim, self.act_dim)
+        critic = [p for n, p in policy.named_parameters() if n.startswith(("mlp_extractor.value_net", "value_net"))]
+        actor = [p for n, p in policy.named_parameters() if n != "log_std" and all(p is not q for q in critic)]
+        self.optimizers = (torch.optim.Adam(actor, lr=d.learning_rate), torch.optim.Adam(critic, lr=d.learning_rate))
+        self.rng = np.random.default_rng(cfg.seed)
+
+    def share(self, steps: int) -> float:
+        """The share of episodes the expert drives after `steps` env steps (linear from `expert_share` to 0)."""
+        return self.d.expert_share * max(0.0, 1.0 - steps / self.d.expert_share_steps)
+
+    def rollout(
+        self, raw: np.ndarray, starts: np.ndarray, expert_drives: np.ndarray, steps: int, T: int
+    ) -> tuple[tuple[np.ndarray, ...], np.ndarray, np.ndarray]:
+        """`T` steps of every env from raw observations `raw` (`starts`: an episode begins there), each
+        driven by the expert where `expert_drives` (redrawn in place as episodes end; `steps` taken before)
+        and by the student elsewhere, every state labelled with the expert's action. Returns ((observations,
+        expert actions, rewards with time-limit bootstraps, dones), each (T, n, ...), the last raw
+        observations, their episode starts)."""
+        venv, n_envs = self.venv, self.n_envs
+        seg_obs = np.zeros((T, n_envs, self.obs_dim), np.float32)
+        seg_act = np.zeros((T, n_envs, self.act_dim), np.float32)
+        seg_rew = np.zeros((T, n_envs), np.float32)
+        seg_done = np.zeros((T, n_envs), np.float32)
+        for t in range(T):
+            expert = self.teacher.act(raw, starts)
+            with torch.no_grad():
+                student, _ = self.policy.predict(_normalize(venv, raw), deterministic=True)
+            actions = np.where(expert_drives[:, None], expert, student)
+            seg_obs[t], seg_act[t] = raw, expert
+            obs, rewards, dones, infos = venv.step(actions)
+            rewards = np.asarray(rewards, np.float32).copy()
+            for i in np.flatnonzero(dones):
+                if infos[i].get("TimeLimit.truncated") and "terminal_observation" in infos[i]:
+                    rewards[i] += self.gamma * _value(self.policy, infos[i]["terminal_observation"][None])[0]
+            seg_rew[t], seg_done[t] = rewards, dones
+            raw = venv.get_original_obs() if isinstance(venv, VecNormalize) else obs
+            starts = np.asarray(dones, bool)
+            if starts.any():
+                expert_drives[starts] = self.rng.random(int(starts.sum())) < self.share(steps + (t + 1) * n_envs)
+        return (seg_obs, seg_act, seg_rew, seg_done), raw, starts
+
+    def update(self, segment: tuple[np.ndarray, ...], raw: np.ndarray) -> tuple[float, float]:
+        """Add a rollout's `segment` to the aggregate, with its discounted returns bootstrapped at the last raw
+        observations `raw`, and regress on it (`_regress`). Returns the mean actor and critic losses."""
+        seg_obs, seg_act, seg_rew, seg_done = segment
+        returns = discounted_returns(seg_rew, seg_done, _value(self.policy, _normalize(self.venv, raw)), self.gamma)
+        self.buffer.add(seg_obs.reshape(-1, self.obs_dim), seg_act.reshape(-1, self.act_dim), returns.reshape(-1))
+        d = self.d
+        return _regress(self.policy, self.optimizers, self.venv, self.buffer, d.gradient_steps, d.batch_size, self.rng)
+
+
+def _validation_point(
+    model: BaseAlgorithm,
+    eval_env: VecEnv,
+    venv: VecEnv,
+    run: RunFolder,
+    logger,
+    steps: int,
+    wall_s: Callable[[], float],
+    report: Callable[[dict], None] | None,
+    log: Callable[[str], None] | None,
+) -> None:
+    """A validation round after `steps` env steps (`wall_s()` [s] of the run when it ends): appended to the
+    run's curve, logged to TensorBoard, given to `report` and a line to `log`."""
+    point = validation_round(model, eval_env, venv)
+    point = {"timesteps": int(steps), "wall_s": wall_s(), **point, "phase": "distill"}
+    run.append_curve_point(point)
+    for key in ("success_rate", "orientation_error_mean", "position_error_mean", "return_mean"):
+        logger.record(f"eval/{key}", point[key])
+    logger.dump(steps)
+    if report is not None:
+        report(point)
+    if log is not None:
+        log(
+            f"distill {steps} steps, {point['wall_s'] / 60:.1f} min: validation success "
+            f"{point['success_rate']:.2f}, "
+            f"{point['orientation_error_mean'] * 1e3:.1f} mrad"
+        )
 
 
 def _spine_envs(venv: VecEnv):
