@@ -165,6 +165,21 @@ class TrainConfig:
         if problem:
             raise ConfigError(problem)
         self._validate_device()
+        self._validate_hyperparams()
+        self._validate_policy_kwargs()
+        env_cfg = load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+        self._validate_env(env_cfg)
+        if self.distill is not None:
+            self._validate_distill()
+        if self.action_mode != "speed" and env_cfg.action_curve != "linear":
+            raise ConfigError(
+                f"action_mode {self.action_mode!r} drives the env's linear speed action; the env's action_curve is "
+                f"{env_cfg.action_curve!r} (expected 'linear', or action_mode 'speed')",
+                key="env_kwargs.action_curve",
+            )
+
+    def _validate_hyperparams(self) -> None:
+        """The algorithm takes the learning-rate schedule, and each hyperparameter is its own and in range."""
         if self.algo in SBX_ALGOS and self.lr_schedule != "constant":
             raise ConfigError(
                 f"algo {self.algo!r} takes a constant learning rate (SBX builds its optimisers with one), got "
@@ -184,16 +199,10 @@ class TrainConfig:
             if key in HYPER_EXCLUDED and value == HYPER_EXCLUDED[key][0] and not isinstance(value, bool):
                 raise ConfigError(f"value {value!r}: {HYPER_EXCLUDED[key][1]}", key=f"hyperparams.{key}")
             if key in HYPER_RANGES:
-                lo, hi, lo_open = HYPER_RANGES[key]
-                if isinstance(value, bool) or not isinstance(value, (int, float)):
-                    expected = "a whole number (int)" if isinstance(lo, int) else "a number (float)"
-                    raise ConfigError(type_error(value, expected), key=f"hyperparams.{key}")
-                if not ((value > lo if lo_open else value >= lo) and value <= hi):
-                    left = "(" if lo_open else "["
-                    raise ConfigError(
-                        f"value {value!r} is out of range, expected a number in {left}{lo}, {hi}]",
-                        key=f"hyperparams.{key}",
-                    )
+                _check_hyper_range(key, value)
+
+    def _validate_policy_kwargs(self) -> None:
+        """`policy_kwargs` holds only `POLICY_KWARGS`: net_arch a list of layer sizes, log_std_init in [-10, 2]."""
         net_arch = self.policy_kwargs.get("net_arch")
         if net_arch is not None and (
             not isinstance(net_arch, list) or not all(isinstance(n, int) and 0 < n <= 4096 for n in net_arch)
@@ -213,7 +222,9 @@ class TrainConfig:
             raise ConfigError(
                 f"log_std_init must be a number in [-10, 2], got {log_std!r}", key="policy_kwargs.log_std_init"
             )
-        env_cfg = load_env_config(ultra_spine_env.ENV_IDS[self.env_id], **self.env_kwargs)  # raises ConfigError
+
+    def _validate_env(self, env_cfg: EnvConfig) -> None:
+        """The env config's reward terms are its task's, and its privileged entries go to the critic only."""
         terms = task_class(env_cfg.task).reward_terms
         for name in env_cfg.reward:  # what the env checks when it is made, before a run folder exists
             if name not in terms:
@@ -231,30 +242,26 @@ class TrainConfig:
                     f"in critic_only (PPO's critic alone sees it) or leave observe_{name} off",
                     key=f"env_kwargs.observe_{name}",
                 )
-        if self.distill is not None and self.algo != "ppo":
+
+    def _validate_distill(self) -> None:
+        """A distillation runs with PPO on the env's speed action, from a teacher that exists, on envs it reads."""
+        if self.algo != "ppo":
             raise ConfigError(
                 f"distill trains an actor-critic's actor and critic before PPO: algo 'ppo', got {self.algo!r}",
                 key="distill",
             )
-        if self.distill is not None and self.action_mode != "speed":
+        if self.action_mode != "speed":
             raise ConfigError(
                 f"distill regresses the env's own action (spindle speeds): action_mode 'speed', got "
                 f"{self.action_mode!r}",
                 key="action_mode",
             )
-        if self.distill is not None:
-            _check_teacher(self.distill.teacher)
-            if self.vec_env == "subproc":
-                raise ConfigError(
-                    "distill reads the training envs (the teacher's observations and hardware): vec_env native or "
-                    "dummy, not subproc",
-                    key="vec_env",
-                )
-        if self.action_mode != "speed" and env_cfg.action_curve != "linear":
+        _check_teacher(self.distill.teacher)
+        if self.vec_env == "subproc":
             raise ConfigError(
-                f"action_mode {self.action_mode!r} drives the env's linear speed action; the env's action_curve is "
-                f"{env_cfg.action_curve!r} (expected 'linear', or action_mode 'speed')",
-                key="env_kwargs.action_curve",
+                "distill reads the training envs (the teacher's observations and hardware): vec_env native or "
+                "dummy, not subproc",
+                key="vec_env",
             )
 
     def _validate_device(self) -> None:
@@ -306,6 +313,24 @@ class TrainConfig:
         body["critic_only"] = list(body["critic_only"])
         env_id = body.pop("env_id")
         return {env_id: body}
+
+
+def _check_hyper_range(key: str, value: Any) -> None:
+    """A hyperparameter of `HYPER_RANGES` is a number (a whole one where its low end is) in its range.
+
+    Raises:
+        ConfigError: not a number, or out of range (key hyperparams.<key>).
+    """
+    lo, hi, lo_open = HYPER_RANGES[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        expected = "a whole number (int)" if isinstance(lo, int) else "a number (float)"
+        raise ConfigError(type_error(value, expected), key=f"hyperparams.{key}")
+    if not ((value > lo if lo_open else value >= lo) and value <= hi):
+        left = "(" if lo_open else "["
+        raise ConfigError(
+            f"value {value!r} is out of range, expected a number in {left}{lo}, {hi}]",
+            key=f"hyperparams.{key}",
+        )
 
 
 def _check_teacher(teacher: str) -> None:
