@@ -26,7 +26,7 @@ import gymnasium as gym
 import numpy as np
 import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
-from stable_baselines3.common.callbacks import CallbackList
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.logger import Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.vec_env import VecEnv, VecNormalize
@@ -271,6 +271,29 @@ def train(
     run.create()
     if command is not None:
         run.append_command(command)
+    model, venv, done = _start(cfg, run, resume)
+    if cfg.distill is not None and done < min(cfg.distill.n_timesteps, cfg.n_timesteps):  # DAgger first (a resumed
+        # run stopped during it starts it again: it writes no checkpoint before its end)
+        done = _distill_first(cfg, model, venv, run, report)
+    callbacks, time_box, eval_env = _callbacks(cfg, run, model, report, progress_bar)
+    run.write_status("running", model.num_timesteps)
+    _learn(model, run, callbacks, cfg.n_timesteps - done, done, (venv, eval_env))
+    _save_all(model, run, checkpoint=True)
+    if time_box.hit:
+        print(f"time box: stopped after {cfg.max_minutes:g} min at {model.num_timesteps} steps", file=sys.stderr)
+        run.write_status("finished", model.num_timesteps, reason=f"time box of {cfg.max_minutes:g} min")
+    else:
+        run.write_status("finished", model.num_timesteps)
+    if cfg.final_eval_episodes:
+        evaluation = final_evaluation(cfg, run.path, cfg.final_eval_episodes)
+        print_table(evaluation)
+        return evaluation
+    return None
+
+
+def _start(cfg: TrainConfig, run: RunFolder, resume: bool) -> tuple[BaseAlgorithm, VecEnv, int]:
+    """The run's model and env: its newest checkpoint's with `resume`, else new ones (config.yml written).
+    Returns (model, venv, env steps already done)."""
     if resume:
         model, venv, done = load_checkpoint(cfg, run.path, cfg.n_envs)
         print(f"resuming {run.path} at {done} steps")
@@ -278,19 +301,37 @@ def train(
         run.write_config(cfg.to_file_dict())
         model, venv = build_model(cfg, run=run)
         done = 0
-    if cfg.distill is not None and done < min(cfg.distill.n_timesteps, cfg.n_timesteps):  # DAgger first (a resumed
-        # run stopped during it starts it again: it writes no checkpoint before its end)
-        from .distill import distill
+    return model, venv, done
 
-        try:
-            done = distill(cfg, model, venv, run, report)
-        except BaseException as err:
-            run.write_status("interrupted" if _caused_by_ctrl_c(err) else "failed", 0)
-            venv.close()
-            raise
-        venv.seed(cfg.seed + done)  # PPO's episodes are new ones
-        _save_all(model, run, checkpoint=True)
-    remaining = cfg.n_timesteps - done
+
+def _distill_first(
+    cfg: TrainConfig, model: BaseAlgorithm, venv: VecEnv, run: RunFolder, report: Callable[[dict], None] | None
+) -> int:
+    """The config's distillation (`distill.distill`), then new episodes and a checkpoint for PPO to go on from;
+    a failure or interrupt sets status.json and closes `venv` first. Returns the env steps done."""
+    from .distill import distill
+
+    try:
+        done = distill(cfg, model, venv, run, report)
+    except BaseException as err:
+        run.write_status("interrupted" if _caused_by_ctrl_c(err) else "failed", 0)
+        venv.close()
+        raise
+    venv.seed(cfg.seed + done)  # PPO's episodes are new ones
+    _save_all(model, run, checkpoint=True)
+    return done
+
+
+def _callbacks(
+    cfg: TrainConfig,
+    run: RunFolder,
+    model: BaseAlgorithm,
+    report: Callable[[dict], None] | None,
+    progress_bar: bool,
+) -> tuple[CallbackList, BaseCallback, VecEnv]:
+    """The run's callbacks: its time box (the earlier parts' wall time counted), the progress line (with
+    `progress_bar`), checkpoints every `checkpoint_freq` env steps and the held-out evaluation. Returns (the
+    callbacks, the time box, the evaluation's env)."""
     per_env = max(cfg.checkpoint_freq // cfg.n_envs, 1)
     evaluator, eval_env = held_out_eval_callback(cfg, run, report)
     previous = run.curve()
@@ -311,7 +352,14 @@ def train(
             evaluator,
         ]
     )
-    run.write_status("running", model.num_timesteps)
+    return callbacks, time_box, eval_env
+
+
+def _learn(
+    model: BaseAlgorithm, run: RunFolder, callbacks: CallbackList, remaining: int, done: int, envs: tuple[VecEnv, ...]
+) -> None:
+    """`remaining` env steps of the algorithm (`done` before), SIGTERM taken as Ctrl-C; an interrupt saves the
+    model and a checkpoint first (module docstring), a failure sets status.json; `envs` are closed after."""
     with sigterm_as_interrupt():
         try:
             if remaining > 0:
@@ -339,19 +387,8 @@ def train(
                 raise
             raise type(interrupt)(*interrupt.args) from err
         finally:
-            venv.close()
-            eval_env.close()
-    _save_all(model, run, checkpoint=True)
-    if time_box.hit:
-        print(f"time box: stopped after {cfg.max_minutes:g} min at {model.num_timesteps} steps", file=sys.stderr)
-        run.write_status("finished", model.num_timesteps, reason=f"time box of {cfg.max_minutes:g} min")
-    else:
-        run.write_status("finished", model.num_timesteps)
-    if cfg.final_eval_episodes:
-        evaluation = final_evaluation(cfg, run.path, cfg.final_eval_episodes)
-        print_table(evaluation)
-        return evaluation
-    return None
+            for env in envs:
+                env.close()
 
 
 def _ctrl_c_of(err: BaseException) -> KeyboardInterrupt | None:
