@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import re
 import types
 import typing
 from collections.abc import Mapping
@@ -222,6 +223,9 @@ class VertebraParts:
 
 
 INERTIA_MODELS = ("rods", "point_masses", "parts")
+#: The cable kinds a spine config's per-cable tables (`spring_ratings`, `spring_stiffnesses`) may name.
+CABLE_KINDS = ("vertical", "saddle")
+_CABLE_NAME = re.compile(r"vert_[A-D]_\d+_\d+|saddle_(DA|CA|CB|DB)_\d+_\d+")
 INTEGRATORS = ("euler", "implicitfast")
 #: (integrator, timestep [s]) per cable model where the config leaves them out: the fastest setting whose
 #: top vertebra stays within 0.5 mm and 2.5 mrad of an RK4 reference over 5 s episodes from upright, bent
@@ -282,6 +286,16 @@ class SpineConfig:
         "ratings [N] of particular cables, by cable name or kind ('vertical', 'saddle'), over spring_rating",
         default={},
     )
+    spring_stiffnesses: dict = spec(
+        "spring constants K [N/m] of particular cables, by cable name or kind ('vertical', 'saddle'), over "
+        "stiffness (the MuJoCo model, the statics and the nominal hardware use them)",
+        default={},
+    )
+    layout: str | None = spec(
+        "the spine's own actuation layout (configs/actuation name or path): an env config uses it unless a "
+        "layout is given explicitly (none: the env config's)",
+        default=None,
+    )
     eyelet_friction: float = spec(
         "friction coefficient of every eyelet a routed cable passes (capstan: the tension changes by exp(mu theta) "
         "over a wrap angle theta while the cable slides; 0: frictionless)",
@@ -304,9 +318,22 @@ class SpineConfig:
                 f"({self.n_vertebrae - 1})",
                 key="extra_mass",
             )
+        for table in ("spring_ratings", "spring_stiffnesses"):
+            for key in getattr(self, table):
+                if key not in CABLE_KINDS and not _CABLE_NAME.fullmatch(str(key)):
+                    raise ConfigError(
+                        f"unknown cable or kind {key!r}{did_you_mean(key, CABLE_KINDS)}; expected a kind "
+                        f"{list(CABLE_KINDS)} or a cable name (e.g. 'vert_A_0_3', 'saddle_DA_0_1')",
+                        key=f"{table}.{key}",
+                    )
         for key, value in self.spring_ratings.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1e7:
                 raise ConfigError(f"rating {value!r} is not a load in (0, 1e7] N", key=f"spring_ratings.{key}")
+        for key, value in self.spring_stiffnesses.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1e7:
+                raise ConfigError(
+                    f"spring constant {value!r} is not a stiffness in (0, 1e7] N/m", key=f"spring_stiffnesses.{key}"
+                )
 
     def simulation(self, cable_model=None) -> tuple[str, float]:
         """(integrator, timestep [s]) for `cable_model` (a name or a `CableSet`; default: the config's): the
@@ -325,6 +352,12 @@ class SpineConfig:
         `spring_rating`."""
         r = self.spring_ratings
         return np.array([float(r.get(c.name, r.get(c.kind, self.spring_rating))) for c in cables])
+
+    def stiffness_of(self, cables) -> np.ndarray:
+        """The spring constant K [N/m] of each of `cables` (`geometry.Cable`s): by name, else by kind, else
+        `stiffness`."""
+        k = self.spring_stiffnesses
+        return np.array([float(k.get(c.name, k.get(c.kind, self.stiffness))) for c in cables])
 
     @property
     def height(self) -> float:

@@ -194,8 +194,8 @@ class SpineDesign:
         cfg = self.spine_cfg
         rest = self.actuation.rest_lengths(phi)
         fs = self.forward
-        _, parts = fs._residual(*pose, rest, cfg.stiffness, None)
-        J, Gc = fs._jacobian(parts, cfg.stiffness, cable_gradients=True)
+        _, parts = fs._residual(*pose, rest, fs.stiffness, None)
+        J, Gc = fs._jacobian(parts, fs.stiffness, cable_gradients=True)
         taut = parts[4] > 0.0
         inertia = vertebra_inertia(cfg)
         m = np.concatenate([np.concatenate([np.full(3, mv), inertia]) for mv in cfg.vertebra_masses()])
@@ -307,9 +307,11 @@ class Plant:
         n_c = len(design.cable_names)
         self.friction = cfg.eyelet_friction
         b0 = self.batches[0]
+        # The nominal spring constant of every cable [N/m]: the spine config's, per kind or cable where it sets them.
+        self._stiffness = np.broadcast_to(design.forward.stiffness, (n_c,)).astype(float)
         self.hardware = Hardware(
             np.repeat(act.G[None], N, axis=0),
-            np.full((N, n_c), float(cfg.stiffness)),
+            np.repeat(self._stiffness[None], N, axis=0),
             np.full((N, n_c), float(cfg.damping)),
             np.ones((N, self.n_moving)),
             np.full((N, b0.n_eyelets if b0._pieces else 0), float(self.friction)),
@@ -352,9 +354,9 @@ class Plant:
         G = self.design.actuation.G
         hw.G[i] = G * (1.0 + rng.uniform(-r.gear_ratio_error, r.gear_ratio_error, G.shape)) if r.gear_ratio_error else G
         hw.stiffness[i] = (
-            s.stiffness * (1.0 + rng.uniform(-r.stiffness_spread, r.stiffness_spread, n_c))
+            self._stiffness * (1.0 + rng.uniform(-r.stiffness_spread, r.stiffness_spread, n_c))
             if r.stiffness_spread
-            else s.stiffness
+            else self._stiffness
         )
         hw.damping[i] = (
             s.damping * (1.0 + rng.uniform(-r.damping_spread, r.damping_spread, n_c)) if r.damping_spread else s.damping

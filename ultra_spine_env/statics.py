@@ -314,8 +314,10 @@ class InverseStatics:
             raise ValueError(f"method must be 'nodes', or 'rigid' with mode='exact'; got {self.method!r}")
         self.rigid = RigidEquilibrium(cfg, self.matrix.geometry) if self.method == "rigid" else None
         s = self.matrix.geometry.n_cables
+        #: Spring constant K [N/m]: a number, or one per cable where the config sets kinds or cables apart.
+        self.stiffness = cable_stiffness(cfg, self.matrix.geometry)
         # Rest lengths stay positive: q <= K (1 - MIN_REST_FRACTION), i.e. L0 >= MIN_REST_FRACTION * L.
-        self._q_hi = np.full(s, cfg.stiffness * (1.0 - MIN_REST_FRACTION))
+        self._q_hi = np.full(s, 1.0) * (self.stiffness * (1.0 - MIN_REST_FRACTION))
         self._sense = np.zeros(s, dtype=np.intc)
         self.geometry = self.matrix.geometry
         self.local_nodes = vertebra_nodes(cfg.edge_length)
@@ -448,13 +450,18 @@ class InverseStatics:
             lengths=qp.lengths,
             force_densities=qs,
             tensions=tensions,
-            rest_lengths=qp.lengths - tensions / self.cfg.stiffness,
+            rest_lengths=qp.lengths - tensions / self.stiffness,
             bar_force_densities=bars,
             residual=residual,
         )
 
     def least_peak_tension(
-        self, theta_x: float = 0.0, theta_y: float = 0.0, psi: float = 0.0, pretension: bool = True
+        self,
+        theta_x: float = 0.0,
+        theta_y: float = 0.0,
+        psi: float = 0.0,
+        pretension: bool = True,
+        ratings: np.ndarray | None = None,
     ) -> tuple[float, np.ndarray]:
         """The smallest largest cable tension that holds a pose of the pose family [rad per gap]: the spring
         rating [N] every cable needs at least, and the tensions [N] that reach it.
@@ -462,7 +469,9 @@ class InverseStatics:
         A linear program over the force densities that balance the loads (q = q0 + V w): minimise t subject to
         q_c L_c <= t for every cable and the QP's bounds (rest lengths positive; with `pretension` the model's
         q >= q_min, else only q >= 0: cables just taut). The QP of `solve` minimises |q| instead, so its
-        largest tension can be higher.
+        largest tension can be higher. With `ratings` (each cable's rated load [N], e.g. saddles and verticals
+        apart) it minimises the largest tension over rating, q_c L_c / r_c <= t, and returns that load factor
+        (at most 1: some tension set within every rating holds the pose) instead of a tension.
 
         Raises:
             InfeasibleStatics: no tension set within the bounds holds the pose.
@@ -476,6 +485,8 @@ class InverseStatics:
         k = V.shape[1]
         c = np.zeros(k + 1)
         c[-1] = 1.0
+        if ratings is not None:  # (q0 + V w) L / r - t <= 0
+            L = L / np.broadcast_to(np.asarray(ratings, dtype=float), L.shape)
         A_ub = np.vstack(
             [
                 np.hstack([V * L[:, None], -np.ones((s, 1))]),  # (q0 + V w) L - t <= 0
@@ -489,8 +500,8 @@ class InverseStatics:
             raise InfeasibleStatics(
                 f"no tension set within the bounds holds the pose ({res.message})", constraint="peak_tension"
             )
-        tensions = (q0 + V @ res.x[:k]) * L
-        return float(tensions.max()), tensions
+        tensions = (q0 + V @ res.x[:k]) * qp.lengths
+        return (float(tensions.max()) if ratings is None else float(res.x[-1])), tensions
 
     def node_equilibrium(self, sol: StaticsSolution) -> tuple[np.ndarray, float]:
         """Bar force densities [N/m] and the residual |A q - p| [N] of the paper's node equations.
@@ -555,10 +566,11 @@ class InverseStatics:
         res = linprog(c, A_ub=A_ub, b_ub=b_ub, bounds=[(None, None)] * k + [(0.0, None)], method="highs")
         qs = q0s + Vs @ res.x[:k] if res.status == 0 else q0s
         i = int(np.argmax(qs / hi))
-        L_over_L0 = qs[i] / self.cfg.stiffness
+        K = float(np.broadcast_to(self.stiffness, qs.shape)[i])
+        L_over_L0 = qs[i] / K
         raise InfeasibleStatics(
             f"no tension set holds this pose with positive rest lengths: cable {self.cable_names[i]} needs a "
-            f"force density of at least {qs[i]:.4g} N/m, which with K = {self.cfg.stiffness} N/m leaves a "
+            f"force density of at least {qs[i]:.4g} N/m, which with K = {K:g} N/m leaves a "
             f"rest length of {(1 - L_over_L0) * 100:.3g} % of its length (at least {MIN_REST_FRACTION * 100:g} %)",
             constraint="rest_length",
             cable=self.cable_names[i],
@@ -581,6 +593,8 @@ class ForwardStatics:
         self.cable_set = CableSet.of(cable_model or cfg.cable_model)
         self.cable_model = self.cable_set.model
         self.geometry = CableGeometry(cfg.n_vertebrae, self.cable_set)
+        #: Spring constant K [N/m]: a number, or one per cable where the config sets kinds or cables apart.
+        self.stiffness = cable_stiffness(cfg, self.geometry)
         self._masses = cfg.vertebra_masses()
         self.local_nodes = vertebra_nodes(cfg.edge_length)
         n = cfg.n_vertebrae
@@ -640,7 +654,7 @@ class ForwardStatics:
         default to the config's.
         """
         cfg, g = self.cfg, self.geometry
-        stiffness = cfg.stiffness if stiffness is None else stiffness
+        stiffness = self.stiffness if stiffness is None else stiffness
         mass = self._masses if mass is None else np.asarray(mass)
         Bn = R.shape[0]
         n = cfg.n_vertebrae
@@ -683,7 +697,7 @@ class ForwardStatics:
         and the moment of vertebra v about its centroid, sum_k a_k x F_k, adds
         sum_k (a_k F_k^T - (a_k . F_k) I) in its (moment, rotation) block as its lever arms a_k turn.
         """
-        K = self.cfg.stiffness if stiffness is None else stiffness
+        K = self.stiffness if stiffness is None else stiffness
         r, parts = self._residual(R, p, rest_lengths, K, mass)
         return r, (self._jacobian(parts, K) if jacobian else None)
 
@@ -734,7 +748,7 @@ class ForwardStatics:
         At an equilibrium r(x, L0) = 0, so dx = -J^-1 (dr/dL0) dL0, and a taut cable c's tension
         K_c (L_c - L0_c) enters the residual as -T_c g_c: dr/dL0_c = K_c g_c (a slack cable: 0).
         """
-        K = self.cfg.stiffness if stiffness is None else stiffness
+        K = self.stiffness if stiffness is None else stiffness
         _, parts = self._residual(R, p, rest_lengths, K, mass)
         J, Gc = self._jacobian(parts, K, cable_gradients=True)
         stretch = parts[4]
@@ -826,7 +840,7 @@ class ForwardStatics:
     def _newton(self, rest_lengths, init, tol, max_iter, stiffness, mass):
         R, p = init if init is not None else self.neutral()
         n = self.n_dof
-        K = self.cfg.stiffness if stiffness is None else stiffness
+        K = self.stiffness if stiffness is None else stiffness
         r, parts = self._residual(R, p, rest_lengths, K, mass)
         err = float(np.max(np.abs(r)))
         for _ in range(max_iter):
@@ -863,6 +877,12 @@ class ForwardStatics:
         if err < tol:
             return R.copy(), p.copy(), err
         raise ForwardStaticsError(f"forward statics did not converge: largest residual {err:.3g} N")
+
+
+def cable_stiffness(cfg: SpineConfig, geometry: CableGeometry) -> float | np.ndarray:
+    """The spring constant K [N/m] of the statics: the config's `stiffness` (a number) when every cable has it,
+    else each cable's (`SpineConfig.stiffness_of`: by name, by kind, else `stiffness`), in cable order."""
+    return cfg.stiffness_of(geometry.cables) if cfg.spring_stiffnesses else cfg.stiffness
 
 
 def _exp_rows(r: np.ndarray) -> np.ndarray:
