@@ -166,11 +166,41 @@ def deep_merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
     return out
 
 
+def spine_layout(spine: Any) -> str | None:
+    """The layout a spine config names for itself (its `layout` key: a name or a path), None where it names none
+    (or `spine` is no readable config: the env config's checks report that)."""
+    from .errors import ConfigError
+
+    if not isinstance(spine, (str, Path)):
+        return None
+    try:
+        resolve_config(spine, "spine")
+    except ConfigError:
+        return None
+    path = resolve_config(spine, "spine")
+    data = load_yaml(path)
+    layout = data.get("layout") if isinstance(data, Mapping) else None
+    if not isinstance(layout, str):
+        return None
+    beside = path.parent / layout  # a layout file given by a path relative to the spine config's own folder
+    return str(beside) if Path(layout).suffix in (".yaml", ".yml") and beside.is_file() else layout
+
+
 def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvConfig:
-    """Load `configs/env/<name>.yaml` (or a path); nested keyword overrides are merged in, then checked."""
+    """Load `configs/env/<name>.yaml` (or a path); nested keyword overrides are merged in, then checked.
+
+    The layout: a `layout` override wins; else the layout the spine config names for itself (its `layout`
+    key, e.g. `spine="rated"` brings its drums); else the env config file's.
+    """
     path = resolve_config(path_or_name, "env")
     data = load_yaml(path)
     if isinstance(data, Mapping) and overrides:
         data = deep_merge(data, overrides)
+    if isinstance(data, Mapping) and "layout" not in overrides:
+        own = spine_layout(data.get("spine"))
+        if own is not None:
+            data = {**data, "layout": own}
+    if isinstance(data, Mapping) and isinstance(data.get("reward"), Mapping) and "over_rating" in data["reward"]:
+        from . import rating  # noqa: F401  (registers the `over_rating` reward term on first use)
     source = f"{path} (with overrides {sorted(overrides)})" if overrides else path
     return from_mapping(EnvConfig, data, source=source)
