@@ -11,10 +11,10 @@ from collections.abc import Sequence
 
 from ultra_spine_env.errors import UltraSpineError
 
-from . import bench, curves, dataset, evaluate, exits, ik, paper, record, render, sweep, train
+from . import bench, curves, dataset, design, evaluate, exits, ik, paper, record, render, sweep, train
 
 #: The subcommands, in the order `ultra-spine --help` lists them.
-SUBCOMMANDS = (train, evaluate, record, render, dataset, ik, paper, bench, curves, sweep)
+SUBCOMMANDS = (train, evaluate, record, render, dataset, ik, paper, design, bench, curves, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:
