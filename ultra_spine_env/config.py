@@ -291,6 +291,11 @@ class SpineConfig:
         "stiffness (the MuJoCo model, the statics and the nominal hardware use them)",
         default={},
     )
+    q_mins: dict = spec(
+        "minimum force densities [N/m] of particular cables, by cable name or kind ('vertical', 'saddle'), over "
+        "q_min (e.g. the actuated verticals pretensioned harder than the saddles)",
+        default={},
+    )
     layout: str | None = spec(
         "the spine's own actuation layout (configs/actuation name or path): an env config uses it unless a "
         "layout is given explicitly (none: the env config's)",
@@ -318,7 +323,7 @@ class SpineConfig:
                 f"({self.n_vertebrae - 1})",
                 key="extra_mass",
             )
-        for table in ("spring_ratings", "spring_stiffnesses"):
+        for table in ("spring_ratings", "spring_stiffnesses", "q_mins"):
             for key in getattr(self, table):
                 if key not in CABLE_KINDS and not _CABLE_NAME.fullmatch(str(key)):
                     raise ConfigError(
@@ -329,6 +334,9 @@ class SpineConfig:
         for key, value in self.spring_ratings.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1e7:
                 raise ConfigError(f"rating {value!r} is not a load in (0, 1e7] N", key=f"spring_ratings.{key}")
+        for key, value in self.q_mins.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1e6:
+                raise ConfigError(f"force density {value!r} is not in [0, 1e6] N/m", key=f"q_mins.{key}")
         for key, value in self.spring_stiffnesses.items():
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1e7:
                 raise ConfigError(
@@ -358,6 +366,12 @@ class SpineConfig:
         `stiffness`."""
         k = self.spring_stiffnesses
         return np.array([float(k.get(c.name, k.get(c.kind, self.stiffness))) for c in cables])
+
+    def q_min_of(self, cables) -> np.ndarray:
+        """The minimum force density [N/m] of each of `cables` (`geometry.Cable`s): by name, else by kind, else
+        `q_min`."""
+        q = self.q_mins
+        return np.array([float(q.get(c.name, q.get(c.kind, self.q_min))) for c in cables])
 
     @property
     def height(self) -> float:

@@ -324,7 +324,8 @@ class InverseStatics:
         first_segments = [cable.path[:2] for cable in self.geometry.cables]
         contains = [{pair for pair in zip(cable.path[:-1], cable.path[1:])} for cable in self.geometry.cables]
         self._share = np.array([sum(seg in c for c in contains) for seg in first_segments], dtype=float)
-        self._q_min_share = cfg.q_min / self._share
+        q_min = cfg.q_min_of(self.geometry.cables) if cfg.q_mins else cfg.q_min
+        self._q_min_share = q_min / self._share
         loads = self.rigid.loads if self.rigid is not None else self.matrix.loads
         self._equilibrium_tol = 1e-6 * max(1.0, float(np.linalg.norm(loads)))
         # Segments of each cable, padded with the index of an appended zero length.
@@ -552,7 +553,8 @@ class InverseStatics:
             raise InfeasibleStatics(
                 f"no tension set holds this pose with every force density at its minimum: "
                 f"cable {self.cable_names[i]} reaches at most {qs[i]:.4g} N/m "
-                f"(needs {q_lo[i]:.4g} N/m, from q_min = {self.cfg.q_min} N/m)",
+                f"(needs {q_lo[i]:.4g} N/m, from q_min = "
+                f"{float(self.cfg.q_min_of([self.geometry.cables[i]])[0]):g} N/m)",
                 constraint="min_force_density",
                 cable=self.cable_names[i],
                 value=float(qs[i]),
