@@ -1,25 +1,26 @@
 """`ultra-spine design`: which springs, pretension, drums and vertebra mass make a spine that holds its workspace
 within its parts' ratings (docs/design-study.md).
 
-    ultra-spine design                                   # the default study: ~300 candidates, under 10 minutes
+    ultra-spine design                                   # the default study: 500 candidates, under 10 minutes
     ultra-spine design --out studies/big --candidates 3000 --minutes 0 --address auto   # on a Ray cluster
     ultra-spine design --resume studies/big              # continue after Ctrl-C or a crash
     ultra-spine design --reference                       # the paper's own design and the drum ratios, ~10 s
     ultra-spine design --evaluate my_design.yaml         # one design of your own, checked strictly
 
 A study searches the design variables (vertebra mass, spacing, pretension q_min and the verticals' own, the
-springs of the vertical and the saddle cables as music wire extension springs that fit the tube, the drum radius,
-the drum ratios of each spindle, the layout) with Optuna's multi-objective sampler, and evaluates each candidate
-by the statics over a grid of Bend's workspace (`ultra_spine_agents.design.candidate.evaluate`): the share of the
-grid held within the springs' ratings, the peak tension over rating, the torque margin, the vertebra mass and the
-drum ratios' mismatch. It writes, as it goes, STUDY_DIR/candidates.jsonl; at the end (and on Ctrl-C, from what is
-done) results.json, front.md, front.png, the chosen design's chosen.json, rated_spine.yaml and rated_layout.yaml.
+springs of the vertical and the saddle cables as music wire extension springs that fit the tube, the drum radius as
+the share of the spindles' travel the workspace takes, the drum ratios of each spindle, the layout) with Optuna's
+multi-objective sampler, and evaluates each candidate by the statics over a grid of Bend's workspace
+(`ultra_spine_agents.design.candidate.evaluate`): the share of the grid held within the springs' ratings, the peak
+tension over rating, the torque margin, the vertebra mass and the drum ratios' mismatch. It writes, as it goes,
+STUDY_DIR/candidates.jsonl; at the end (and on Ctrl-C, from what is done) results.json, front.md, front.png, the
+chosen design's chosen.json, rated_spine.yaml and rated_layout.yaml.
 
 A design file (--evaluate) is YAML with the keys of `candidate.design_from_mapping`: layout, mass, q_min,
-q_min_vertical, spacing, drum_radius, ratios (layout | table2 | fitted | a list per spindle) and springs
-({vertical, saddle}: table3, {stiffness, rated_load, initial_tension} or {wire_diameter_in, index, active_coils,
-initial}). Bad input is named: a negative stiffness or mass, a rating below the pretension, drum ratios that do not
-reach the workspace, an unknown spring or layout (exit 2).
+q_min_vertical, spacing, drum_radius (or travel_share), ratios (layout | table2 | fitted | a list per spindle) and
+springs ({vertical, saddle}: table3, {stiffness, rated_load, initial_tension} or {wire_diameter_in, index,
+active_coils, initial}). Bad input is named: a negative stiffness or mass, a rating below the pretension, drum
+ratios that do not reach the workspace, an unknown spring or layout (exit 2).
 """
 
 from __future__ import annotations
@@ -43,7 +44,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     )
     p.add_argument("--out", default=None, metavar="STUDY_DIR", help="study folder (default: studies/design-<time>)")
     p.add_argument("--resume", default=None, metavar="STUDY_DIR", help="continue the study in STUDY_DIR")
-    p.add_argument("--candidates", type=int, default=300, help="designs to evaluate in all (default 300)")
+    p.add_argument("--candidates", type=int, default=500, help="designs to evaluate in all (default 500)")
     p.add_argument("--minutes", type=float, default=9.0, help="time box [min]; 0: none (default 9)")
     p.add_argument("--grid", type=int, default=7, help="poses per axis of the workspace grid (default 7)")
     p.add_argument("--theta-max", type=float, default=0.15, help="workspace |theta| [rad per gap] (default 0.15)")

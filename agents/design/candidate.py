@@ -62,6 +62,8 @@ SPRING_KINDS = ("vertical", "saddle")
 #: Bend's workspace [rad per gap] and the grid the paper's figures use (docs/paper.md: 7 x 7).
 THETA_MAX = 0.15
 GRID = 7
+#: Newton steps of a study candidate's reachable poses (`evaluate` with thorough=False).
+NEWTON_ITERATIONS = 25
 #: The vertebra mass the paper projects [kg] (§4.1: 1.6 kg is a safety factor of 2 above it).
 PROJECTED_MASS = 0.8
 
@@ -79,6 +81,10 @@ class Design:
             pretensioned harder, so that the drums' mismatch leaves them taut.
         spacing: upright centroid spacing [m].
         drum_radius: the smallest drum radius X [m].
+        travel_share: instead of `drum_radius`, the share of the spindles' travel the workspace's farthest pose
+            (an edge or a corner) takes: X is then the drum radius that gives it (the spindle angles of the
+            least-squares fit scale as 1 / X; a larger X holds the same poses with more torque, a smaller one runs
+            out of travel: `sized_drum_radius`).
         ratios: "layout", "table2", "fitted", or the signed ratios of each spindle's windings (in the layout's
             order of spindles and windings).
         springs: the spring of each cable kind ("vertical", "saddle").
@@ -91,6 +97,7 @@ class Design:
     q_min_vertical: float | None = None
     spacing: float = 0.075
     drum_radius: float = 0.01116
+    travel_share: float | None = None
     ratios: str | tuple[tuple[float, ...], ...] = "layout"
     springs: Mapping[str, Spring] = field(default_factory=lambda: {"vertical": TABLE3_SPRING, "saddle": TABLE3_SPRING})
     base_spine: str = "paper"
@@ -102,6 +109,8 @@ class Design:
             _number("q_min_vertical", self.q_min_vertical, 0.0, 1e6)
         _number("spacing", self.spacing, 0.0, 10.0, lo_open=True)
         _number("drum_radius", self.drum_radius, 0.0, 1.0, lo_open=True)
+        if self.travel_share is not None:
+            _number("travel_share", self.travel_share, 0.0, 1.0, lo_open=True)
         if not isinstance(self.layout, str) or (self.layout not in LAYOUTS and not self.layout.endswith(".yaml")):
             raise ConfigError(
                 f"unknown layout {self.layout!r}{did_you_mean(self.layout, LAYOUTS)}; expected one of "
@@ -146,6 +155,7 @@ class Design:
             "q_min_vertical_N_per_m": self.q_min_vertical,
             "spacing_m": self.spacing,
             "drum_radius_m": self.drum_radius,
+            "travel_share": self.travel_share,
             "ratios": ratios,
             "springs": {k: s.to_dict() for k, s in self.springs.items()},
             "base_spine": self.base_spine,
@@ -223,7 +233,18 @@ def design_from_mapping(data: Any, source: str | None = None) -> Design:
     """
     if not isinstance(data, Mapping):
         raise ConfigError(f"expected a mapping of design keys, got {data!r}", source=source)
-    known = ("layout", "mass", "q_min", "q_min_vertical", "spacing", "drum_radius", "ratios", "springs", "base_spine")
+    known = (
+        "layout",
+        "mass",
+        "q_min",
+        "q_min_vertical",
+        "spacing",
+        "drum_radius",
+        "travel_share",
+        "ratios",
+        "springs",
+        "base_spine",
+    )
     unknown = sorted(set(data) - set(known))
     try:
         if unknown:
@@ -250,7 +271,7 @@ def design_from_mapping(data: Any, source: str | None = None) -> Design:
                 tuple(_number(f"ratios[{i}][{j}]", x, -100.0, 100.0) for j, x in enumerate(r))
                 for i, r in enumerate(ratios)
             )
-        names = ("layout", "mass", "q_min", "q_min_vertical", "spacing", "drum_radius", "base_spine")
+        names = ("layout", "mass", "q_min", "q_min_vertical", "spacing", "drum_radius", "travel_share", "base_spine")
         kwargs = {k: data[k] for k in names if k in data}
         return Design(ratios=ratios, springs=springs, **kwargs)
     except ConfigError as err:
@@ -368,9 +389,26 @@ def build(design: Design, theta_max: float = THETA_MAX, name: str | None = None)
         layout = with_ratios(layout, fit_ratios(first, theta_max))
     elif not isinstance(design.ratios, str):
         layout = with_ratios(layout, design.ratios)
+    if design.travel_share is not None:
+        X = sized_drum_radius(SpineDesign(cfg, "routed", layout), design.travel_share, theta_max)
+        layout = dataclasses.replace(layout, drum_radius=float(np.round(X, 5)))
     if name is not None:
         layout = dataclasses.replace(layout, name=name)
     return SpineDesign(cfg, "routed", layout), layout
+
+
+def sized_drum_radius(spine: SpineDesign, travel_share: float, theta_max: float = THETA_MAX) -> float:
+    """The drum radius X [m] at which the farthest of the workspace's edges and corners takes `travel_share` of a
+    spindle's travel: the least-squares angles scale as 1 / X, so X = X_0 max_pose max_s |phi_s| / (share travel_s)
+    from the angles phi at `spine`'s own X_0."""
+    from ..paper.layouts import corner_poses
+
+    travel = np.minimum(-spine.actuation.travel[:, 0], spine.actuation.travel[:, 1])
+    used = 0.0
+    for tx, ty in corner_poses(theta_max):
+        phi = _unclipped_angles(spine, spine.inverse.solve(tx, ty, 0.0).rest_lengths)
+        used = max(used, float(np.max(np.abs(phi) / travel)))
+    return spine.actuation.X * used / travel_share
 
 
 def pretension_floor(spine: SpineDesign) -> np.ndarray:
@@ -400,6 +438,7 @@ def evaluate(
     taut_lp: bool = False,
     strict: bool = False,
     max_stiffness: float | None = None,
+    thorough: bool = True,
 ) -> dict:
     """Everything the study knows of `design` (module docstring), JSON-ready: its variables, the springs'
     constraints, the per-pose results and the objectives.
@@ -412,6 +451,10 @@ def evaluate(
         strict: a design given by hand: a rating below the pretension, or drum ratios whose spindle angles leave
             the travel somewhere in the workspace, raise a ConfigError (in a study they count against it).
         max_stiffness: the largest spring constant allowed [N/m] (a constraint; None: none).
+        thorough: find each reachable pose as the envs do (`SpineDesign.reachable_pose`: Newton from the IK pose,
+            then a continuation from upright where it fails); else by Newton alone from the IK pose, at most
+            NEWTON_ITERATIONS steps (a study's candidates: a pose without an equilibrium near its IK counts as not
+            reached, and a candidate takes well under a second).
 
     Returns:
         dict with ``design``, ``constraints`` (each <= 0 when met), ``feasible``, ``metrics``, ``objectives`` and
@@ -436,6 +479,7 @@ def evaluate(
         out.update(error=str(err), feasible=False, metrics=None, objectives=worst_objectives())
         return out
     out["ratios"] = layout_ratios(layout)
+    out["design"]["drum_radius_m"] = layout.drum_radius  # sized from travel_share where the design gives one
     ratings = kind_values(design, spine, "rated_load")
     opening = kind_values(design, spine, "initial_tension")
     floor = pretension_floor(spine)
@@ -449,7 +493,7 @@ def evaluate(
                 f"pulls the upright {kind} cables with up to {float(np.max(floor[mask])):.4g} N",
                 key=f"springs.{kind}.rated_load",
             )
-    metrics = _grid_metrics(design, spine, grid, theta_max, ratings, opening, taut_lp, strict)
+    metrics = _grid_metrics(design, spine, grid, theta_max, ratings, opening, taut_lp, strict, thorough)
     metrics.update(
         mismatch=worst_mismatch,
         needed_ratios=ratio_rows,
@@ -498,6 +542,7 @@ def _grid_metrics(
     opening: np.ndarray,
     taut_lp: bool,
     strict: bool,
+    thorough: bool,
 ) -> dict:
     from ultra_spine_env.physics import SpinePhysics
 
@@ -537,14 +582,20 @@ def _grid_metrics(
                 raise ConfigError(
                     f"the drums do not reach the workspace: at theta = ({tx:g}, {ty:g}) rad per gap spindle "
                     f"{spine.layout.spindles[s].name} needs {phi_free[s]:.3g} rad, its travel is "
-                    f"[{lo[s]:g}, {hi[s]:g}] rad (drum radius {design.drum_radius:g} m, ratios "
+                    f"[{lo[s]:g}, {hi[s]:g}] rad (drum radius {act.X:g} m, ratios "
                     f"{layout_ratios(spine.layout)[s]}): larger drums or ratios",
                     key="ratios",
                 )
             pose.update(status="out_of_travel", phi_needed_rad=phi_free.tolist())
             continue
         try:
-            phi, (R, p) = spine.reachable_pose(np.array([tx, ty, 0.0]))
+            if thorough:  # the envs' target: Newton from the IK pose, then a continuation from upright
+                phi, (R, p) = spine.reachable_pose(np.array([tx, ty, 0.0]))
+            else:  # Newton alone from the IK pose: an equilibrium near it, or none (a study's many candidates)
+                phi = act.fit_angles(sol.rest_lengths)
+                R, p, _ = spine.forward.solve(
+                    act.rest_lengths(phi), init=(sol.R, sol.p), max_iter=NEWTON_ITERATIONS, continuation=False
+                )
         except (ForwardStaticsError, InfeasibleStatics) as err:
             pose.update(status="no_equilibrium", reason=str(err))
             continue

@@ -54,7 +54,7 @@ VARIABLES: dict[str, tuple[float, float, float, str]] = {
     "q_min": (50.0, 400.0, 10.0, "N/m"),
     "q_min_vertical": (100.0, 1200.0, 20.0, "N/m"),
     "spacing": (0.065, 0.085, 0.0025, "m"),
-    "drum_radius": (0.006, 0.020, 0.0002, "m"),
+    "travel_share": (0.5, 0.95, 0.01, ""),
     "vertical_wire_in": (0.015, 0.070, 0.001, "in"),
     "vertical_index_share": (0.0, 1.0, 0.02, ""),
     "vertical_coils_share": (0.0, 1.0, 0.02, ""),
@@ -80,7 +80,7 @@ SEED_PARAMS = {
     "q_min": 200.0,
     "q_min_vertical": 200.0,
     "spacing": 0.075,
-    "drum_radius": 0.0112,
+    "travel_share": 0.9,
 }
 
 
@@ -128,7 +128,7 @@ class StudySpec:
         variables: the continuous variables' ranges, (low, high, step) by name (`VARIABLES`).
     """
 
-    candidates: int = 240
+    candidates: int = 500
     minutes: float = 9.0
     grid: int = GRID
     theta_max: float = THETA_MAX
@@ -245,7 +245,7 @@ def design_of(params: dict[str, Any], tube: Tube = TABLE3_TUBE) -> Design:
         q_min=params["q_min"],
         q_min_vertical=params["q_min_vertical"],
         spacing=params["spacing"],
-        drum_radius=params["drum_radius"],
+        travel_share=params["travel_share"],
         ratios=params[f"ratios_{layout}"],
         springs=springs,
     )
@@ -271,7 +271,7 @@ def run_candidate(number: int, params: dict[str, Any], spec: dict) -> dict:
             "metrics": None,
             "seconds": time.perf_counter() - start,
         }
-    result = evaluate(design, s.grid, s.theta_max, s.tube, max_stiffness=s.max_stiffness or None)
+    result = evaluate(design, s.grid, s.theta_max, s.tube, max_stiffness=s.max_stiffness or None, thorough=False)
     return {
         "number": number,
         "params": params,
