@@ -51,9 +51,9 @@ from .springs import (
 #: The continuous variables and their default ranges: name -> (low, high, step, unit).
 VARIABLES: dict[str, tuple[float, float, float, str]] = {
     "mass": (0.8, 1.6, 0.05, "kg"),
-    "q_min": (50.0, 400.0, 10.0, "N/m"),
+    "q_min": (20.0, 400.0, 10.0, "N/m"),
     "q_min_vertical": (100.0, 1200.0, 20.0, "N/m"),
-    "spacing": (0.065, 0.085, 0.0025, "m"),
+    "spacing": (0.055, 0.085, 0.0025, "m"),
     "travel_share": (0.5, 0.95, 0.01, ""),
     "vertical_wire_in": (0.015, 0.070, 0.001, "in"),
     "vertical_index_share": (0.0, 1.0, 0.02, ""),
@@ -319,11 +319,17 @@ def pareto_front(records: Iterable[dict]) -> list[dict]:
     return front
 
 
+#: The chosen design's margins: its largest tension at most this share of its rating, its drum ratios within this
+#: mismatch of the statics' needs (`choose`).
+RATING_MARGIN = 0.9
+MISMATCH_LIMIT = 0.10
 #: The rule that picks the design on the front (docs/design-study.md says why).
 CHOICE_RULE = (
-    "on the Pareto front, the designs that hold the most of the workspace grid (all of it if any does); of "
-    "those, the largest vertebra mass (the most margin over the projected 0.8 kg); then the lowest peak tension "
-    "over rating; then the largest torque margin"
+    "on the Pareto front, the designs that hold the most of the workspace grid (all of it if any does); of those, "
+    f"the ones whose largest tension is at most {RATING_MARGIN:.0%} of its rating and whose drum ratios are within "
+    f"{MISMATCH_LIMIT:.0%} of the statics' needs (where none is, the margin on the ratios is dropped, then the one on "
+    "the rating); of those, the largest vertebra mass (the most margin over the projected 0.8 kg); then the lowest "
+    "peak tension over rating; then the largest torque margin"
 )
 
 
@@ -333,6 +339,13 @@ def choose(front: list[dict]) -> dict | None:
         return None
     best = max(r["objectives"]["held"] for r in front)
     top = [r for r in front if r["objectives"]["held"] >= best - 1e-12]
+    for rating, ratios in ((RATING_MARGIN, MISMATCH_LIMIT), (RATING_MARGIN, math.inf), (math.inf, math.inf)):
+        margins = [
+            r for r in top if r["objectives"]["peak_over_rating"] <= rating and r["objectives"]["mismatch"] <= ratios
+        ]
+        if margins:
+            top = margins
+            break
     return min(
         top,
         key=lambda r: (
