@@ -56,6 +56,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--max-stiffness", type=float, default=5000.0, help="largest spring constant [N/m]; 0: none (default 5000)"
     )
+    p.add_argument(
+        "--slack-margin",
+        type=float,
+        default=2.0,
+        help="tension [N] a cable keeps above its spring's initial tension to count as taut (default 2)",
+    )
     p.add_argument("--sampler", default="tpe", help="tpe (default), nsga2 or random")
     p.add_argument("--population", type=int, default=24, help="NSGA-II's population (default 24)")
     p.add_argument("--seed", type=int, default=0, help="the sampler's seed (default 0)")
@@ -66,6 +72,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--reference", action="store_true", help="only the paper's design and the drum ratios, then exit")
     p.add_argument("--evaluate", default=None, metavar="DESIGN.yaml", help="evaluate one design file and exit")
     p.add_argument("--json", default=None, metavar="FILE", help="with --reference or --evaluate: write the JSON")
+    p.add_argument(
+        "--write-config",
+        default=None,
+        metavar="DIR",
+        help="with --evaluate: write the design as DIR/rated_spine.yaml and DIR/rated_layout.yaml (the envs load "
+        "them: gym.make(id, spine='DIR/rated_spine.yaml'))",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -93,6 +106,7 @@ def _spec(args: argparse.Namespace):
         sampler=args.sampler,
         population=args.population,
         max_stiffness=args.max_stiffness,
+        slack_margin=args.slack_margin,
     )
 
 
@@ -140,7 +154,7 @@ def _reference(args: argparse.Namespace, spec) -> int:
     from ..design.report import markdown_design
 
     start = time.perf_counter()
-    paper = evaluate(PAPER_DESIGN, spec.grid, spec.theta_max, spec.tube, taut_lp=True)
+    paper = evaluate(PAPER_DESIGN, spec.grid, spec.theta_max, spec.tube, taut_lp=True, slack_margin=spec.slack_margin)
     ratios = compare_ratios(PAPER_DESIGN, spec.layouts, spec.theta_max)
     tables = paper_tables(PAPER_DESIGN.base_spine)
     print("The paper's design (Table 3's springs, 1.6 kg, q_min 200 N/m, X = 11.16 mm, columns 1:2:3:4):\n")
@@ -168,11 +182,26 @@ def _evaluate_file(args: argparse.Namespace, spec) -> int:
     from ..design.report import markdown_design
 
     design = design_from_mapping(load_yaml(args.evaluate), source=args.evaluate)
-    limit = spec.max_stiffness or None
-    result = evaluate(design, spec.grid, spec.theta_max, spec.tube, taut_lp=True, strict=True, max_stiffness=limit)
+    result = evaluate(
+        design,
+        spec.grid,
+        spec.theta_max,
+        spec.tube,
+        taut_lp=True,
+        strict=True,
+        max_stiffness=spec.max_stiffness or None,
+        slack_margin=spec.slack_margin,
+    )
     print(markdown_design(result))
     broken = {k: v for k, v in result["constraints"].items() if v > 0}
     if broken:
         print("constraints not met (by how much): " + ", ".join(f"{k} {v:.3g}" for k, v in broken.items()))
     _write_json(args.json, result)
+    if args.write_config:
+        from ..design.report import write_rated_configs
+
+        folder = Path(args.write_config)
+        folder.mkdir(parents=True, exist_ok=True)
+        for path in write_rated_configs(result, folder):
+            print(f"wrote {path}")
     return 0

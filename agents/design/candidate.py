@@ -22,7 +22,8 @@ drum's ratio from the one the exact IK needs at the workspace's edge, elongating
 
 A pose is *held* when it is reached (an equilibrium near the fitted angles, inside the spindles' travel, rods
 apart) and every cable's tension there lies between its spring's initial tension (just open: below it the coils
-close, and a spring without initial tension must stay taut, T > 0) and its rating. Units: m, kg, N, N/m, N m, rad.
+close, and a spring without initial tension must stay taut, T > 0), plus a slack margin, and its rating.
+Units: m, kg, N, N/m, N m, rad.
 """
 
 from __future__ import annotations
@@ -439,6 +440,7 @@ def evaluate(
     strict: bool = False,
     max_stiffness: float | None = None,
     thorough: bool = True,
+    slack_margin: float = 0.0,
 ) -> dict:
     """Everything the study knows of `design` (module docstring), JSON-ready: its variables, the springs'
     constraints, the per-pose results and the objectives.
@@ -451,6 +453,8 @@ def evaluate(
         strict: a design given by hand: a rating below the pretension, or drum ratios whose spindle angles leave
             the travel somewhere in the workspace, raise a ConfigError (in a study they count against it).
         max_stiffness: the largest spring constant allowed [N/m] (a constraint; None: none).
+        slack_margin: the tension [N] a cable must keep above its spring's initial tension to count as taut (0: just
+            taut, T > F_i; a margin for the spring maker's tolerances and the controllers' moves about a pose).
         thorough: find each reachable pose as the envs do (`SpineDesign.reachable_pose`: Newton from the IK pose,
             then a continuation from upright where it fails); else by Newton alone from the IK pose, at most
             NEWTON_ITERATIONS steps (a study's candidates: a pose without an equilibrium near its IK counts as not
@@ -481,7 +485,7 @@ def evaluate(
     out["ratios"] = layout_ratios(layout)
     out["design"]["drum_radius_m"] = layout.drum_radius  # sized from travel_share where the design gives one
     ratings = kind_values(design, spine, "rated_load")
-    opening = kind_values(design, spine, "initial_tension")
+    opening = kind_values(design, spine, "initial_tension") + slack_margin  # the least tension that keeps a cable taut
     floor = pretension_floor(spine)
     for kind in SPRING_KINDS:
         mask = np.array([c.kind == kind for c in spine.inverse.geometry.cables])
@@ -493,7 +497,7 @@ def evaluate(
                 f"pulls the upright {kind} cables with up to {float(np.max(floor[mask])):.4g} N",
                 key=f"springs.{kind}.rated_load",
             )
-    metrics = _grid_metrics(design, spine, grid, theta_max, ratings, opening, taut_lp, strict, thorough)
+    metrics = _grid_metrics(design, spine, grid, theta_max, ratings, opening, slack_margin, taut_lp, strict, thorough)
     metrics.update(
         mismatch=worst_mismatch,
         needed_ratios=ratio_rows,
@@ -540,6 +544,7 @@ def _grid_metrics(
     theta_max: float,
     ratings: np.ndarray,
     opening: np.ndarray,
+    slack_margin: float,
     taut_lp: bool,
     strict: bool,
     thorough: bool,
@@ -615,6 +620,7 @@ def _grid_metrics(
             max_tension_N=float(np.max(T)),
             min_tension_N=float(np.min(T)),
             below_opening=int(np.sum((T < opening) | (T <= 0.0))),
+            slack_N=float(np.min(T - opening + slack_margin)),
             over_rating=int(np.sum(T > ratings)),
             max_torque_Nm=float(np.max(np.abs(torque))),
             held=bool(not collide and np.all(working)),
@@ -643,6 +649,8 @@ def _grid_metrics(
         "torque_margin": max(1.0 - torque / motor.max_torque, -1e3),
         "stall_margin": max(1.0 - torque / motor.stall_torque, -1e3),
         "ratings_N": {k: float(s.rated_load) for k, s in design.springs.items()},
+        "slack_margin_N": slack_margin,
+        "min_slack_N": min((p["slack_N"] for p in reached), default=-math.inf),
     }
     upright = spine.inverse.least_peak_tension(0.0, 0.0, 0.0, pretension=True, ratings=ratings)[0]
     metrics["lp_upright_over_rating"] = upright

@@ -158,7 +158,8 @@ def markdown_design(result: dict) -> str:
         f"{c['collide']} with rods touching, {c['out_of_travel']} out of the spindles' travel, {c['no_equilibrium']} "
         f"without an equilibrium near the fitted angles, {c['no_ik']} without inverse statics. Held: {o['held']:.0%} "
         f"(the IK's own tensions within the ratings: {m['ik_held_share']:.0%}; some tension set within them, "
-        f"least_peak_tension with the pretension: {m['lp_held_share']:.0%})."
+        f"least_peak_tension with the pretension: {m['lp_held_share']:.0%}). The least-loaded cable keeps "
+        f"{m['min_slack_N']:.1f} N above its spring's initial tension (taut: {m['slack_margin_N']:g} N or more)."
     )
     lp = m.get("least_peak_tension_N")
     if lp:

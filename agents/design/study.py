@@ -125,6 +125,8 @@ class StudySpec:
         max_stiffness: the largest spring constant a cable may have [N/m] (0: no limit): the spine stays compliant
             (the paper's springs: 1220 N/m) and the envs simulate it at their timestep (Euler at 4 ms holds a spine
             of 5000 N/m springs; at 35 kN/m it diverges: docs/design-study.md).
+        slack_margin: the tension [N] every cable keeps above its spring's initial tension at a held pose (2 N: the
+            spread of a spring maker's initial tension, about 15 % of the study's largest, survives it).
         variables: the continuous variables' ranges, (low, high, step) by name (`VARIABLES`).
     """
 
@@ -138,6 +140,7 @@ class StudySpec:
     sampler: str = "tpe"
     population: int = 24
     max_stiffness: float = 5000.0
+    slack_margin: float = 2.0
     variables: dict[str, tuple[float, float, float]] = field(
         default_factory=lambda: {k: v[:3] for k, v in VARIABLES.items()}
     )
@@ -150,6 +153,7 @@ class StudySpec:
             ("theta_max", self.theta_max, 0.0, 0.26),
             ("population", self.population, 2, 1e4),
             ("max_stiffness", self.max_stiffness, 0.0, 1e7),
+            ("slack_margin", self.slack_margin, 0.0, 1e4),
         )
         for key, value, lo, hi in checks:
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not lo <= value <= hi:
@@ -271,7 +275,15 @@ def run_candidate(number: int, params: dict[str, Any], spec: dict) -> dict:
             "metrics": None,
             "seconds": time.perf_counter() - start,
         }
-    result = evaluate(design, s.grid, s.theta_max, s.tube, max_stiffness=s.max_stiffness or None, thorough=False)
+    result = evaluate(
+        design,
+        s.grid,
+        s.theta_max,
+        s.tube,
+        max_stiffness=s.max_stiffness or None,
+        thorough=False,
+        slack_margin=s.slack_margin,
+    )
     return {
         "number": number,
         "params": params,
@@ -489,7 +501,8 @@ def references(spec: StudySpec) -> dict:
         for ratios in LAYOUT_RATIOS[layout]:
             name = "paper" if (layout, ratios) == ("columns", "layout") else f"paper spine, {layout}, {ratios} ratios"
             design = PAPER_DESIGN.replace(layout=layout, ratios=ratios)
-            result = evaluate(design, spec.grid, spec.theta_max, spec.tube, taut_lp=True)
+            margin = spec.slack_margin
+            result = evaluate(design, spec.grid, spec.theta_max, spec.tube, taut_lp=True, slack_margin=margin)
             out[name] = {
                 "design": result["design"],
                 "ratios": result.get("ratios"),
@@ -640,6 +653,7 @@ def write_results(
             spec.tube,
             taut_lp=True,
             max_stiffness=spec.max_stiffness or None,
+            slack_margin=spec.slack_margin,
         )
         (study_dir / "chosen.json").write_text(json.dumps(full, indent=2) + "\n")
         write_rated_configs(full, study_dir)
