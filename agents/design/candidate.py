@@ -649,6 +649,9 @@ def _grid_metrics(
         "torque_margin": max(1.0 - torque / motor.max_torque, -1e3),
         "stall_margin": max(1.0 - torque / motor.stall_torque, -1e3),
         "ratings_N": {k: float(s.rated_load) for k, s in design.springs.items()},
+        "max_travel_share": max(
+            (float(np.max(np.abs(p["phi_rad"]) / np.minimum(-lo, hi))) for p in reached), default=math.nan
+        ),
         "slack_margin_N": slack_margin,
         "min_slack_N": min((p["slack_N"] for p in reached), default=-math.inf),
     }

@@ -253,11 +253,16 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
 
     layout = load_layout(d["layout"])
     ratios = result["ratios"]
+    how = {
+        "layout": f"the layout's own ratios ({d['layout']}.yaml)",
+        "table2": "the paper's Table 2 ratios, 1:2.03:3.26:4.66",
+        "fitted": "ratios fitted to the exact IK's needs at the workspace's edge",
+    }.get(d["ratios"] if isinstance(d["ratios"], str) else "", "the ratios given")
     ll = [
-        f"# The drums of the `{name}` spine (configs/spine/{name}.yaml): the `{d['layout']}` layout with drum ratios "
-        f"{d['ratios'] if isinstance(d['ratios'], str) else 'given'}",
-        "# (docs/design-study.md: fitted to the exact IK's needs at the workspace's edge, elongating and contracting",
-        f"# cables alike; largest mismatch {o['mismatch']:.0%}) and the drum radius the study chose.",
+        f"# The drums of the `{name}` spine (configs/spine/{name}.yaml, docs/design-study.md): the `{d['layout']}`",
+        f"# layout with {how} (within {o['mismatch']:.0%} of what the exact IK needs at the workspace's edge,",
+        "# elongating and contracting cables alike), on a drum radius at which the workspace's farthest pose takes",
+        f"# {m['max_travel_share']:.0%} of the spindles' travel.",
         f"name: {name}",
         f"drum_radius: {d['drum_radius_m']:.5f}     # [m] smallest drum radius X (the paper's Eq. 12: 0.01116)",
         f"motor:                    # at the spindle, as configs/actuation/{d['layout']}.yaml",
