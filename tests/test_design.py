@@ -103,7 +103,9 @@ def test_the_papers_design_needs_the_springs_docs_paper_md_reports(paper_result)
     assert lp["pretensioned"]["workspace"] == pytest.approx(125.9, abs=0.05)
     assert lp["taut"]["workspace"] == pytest.approx(71.4, abs=0.05)
     o = paper_result["objectives"]
-    assert o["held"] == 0.0 and o["peak_over_rating"] > 3.0  # every pose: a cable past Table 3's 31.3 N
+    m = paper_result["metrics"]
+    assert m["held_share"] == 0.0 and o["peak_over_rating"] > 3.0  # every pose: a cable past Table 3's 31.3 N
+    assert 0.0 < o["held"] < 1 / 49  # the objective: no pose held, the tie-break by the cables that are within
     assert o["mismatch"] == pytest.approx(0.25, abs=0.005)  # docs/paper.md: 25 % on the columns layout
 
 

@@ -513,7 +513,12 @@ def evaluate(
 
 #: The study's objectives: (name, direction, what it is).
 OBJECTIVES = (
-    ("held", "maximize", "share of the workspace grid held within the springs' ratings (module docstring)"),
+    (
+        "held",
+        "maximize",
+        "share of the workspace grid held within the springs' ratings (module docstring), plus a tie-break worth "
+        "less than one pose: each pose not held by its share of cables working",
+    ),
     ("peak_over_rating", "minimize", "largest cable tension over its rating at the grid's reachable poses"),
     ("torque_margin", "maximize", "1 - largest holding torque / the motor's current limit"),
     ("mass", "maximize", "vertebra mass the design holds [kg] (the projected 0.8 kg times its safety factor)"),
@@ -524,7 +529,7 @@ OBJECTIVES = (
 def objectives_of(metrics: dict) -> dict[str, float]:
     """The objectives (`OBJECTIVES`) from `evaluate`'s metrics."""
     return {
-        "held": metrics["held_share"],
+        "held": metrics["held_score"],
         "peak_over_rating": metrics["peak_over_rating"],
         "torque_margin": metrics["torque_margin"],
         "mass": metrics["vertebra_mass_kg"],
@@ -624,8 +629,10 @@ def _grid_metrics(
             over_rating=int(np.sum(T > ratings)),
             max_torque_Nm=float(np.max(np.abs(torque))),
             held=bool(not collide and np.all(working)),
+            working_share=0.0 if collide else float(np.mean(working)),
         )
     n = len(poses)
+    held = sum(bool(p.get("held")) for p in poses)
     reached = [p for p in poses if p["status"] in ("reached", "collide")]
     solved = [p for p in poses if "ik_held" in p]
     statuses = ("reached", "collide", "out_of_travel", "no_equilibrium", "no_ik")
@@ -639,6 +646,9 @@ def _grid_metrics(
         "poses": poses,
         "counts": counts,
         "held_share": sum(bool(p.get("held")) for p in poses) / n,
+        # The held share with a tie-break worth less than one pose: the poses not held, each by its share of
+        # cables working (0 where not reached or rods touch), so that the sampler sees designs come closer.
+        "held_score": (held + sum(p.get("working_share", 0.0) for p in poses if not p.get("held")) / n) / n,
         "ik_held_share": sum(bool(p.get("ik_held")) for p in poses) / n,
         "lp_held_share": sum(f <= 1.0 + 1e-9 for f in lp) / n,
         "peak_over_rating": min(peak, 1e3),

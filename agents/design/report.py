@@ -38,7 +38,7 @@ def design_row(name: str, record: dict) -> str:
     return (
         f"| {name} | `{d['layout']}` | {_ratios(record)} | {d['drum_radius_m'] * 1e3:.1f} | {d['mass_kg']:.2f} | "
         f"{d['spacing_m'] * 1e3:.1f} | {q} | {_spring(d['springs']['vertical'])} | {_spring(d['springs']['saddle'])} | "
-        f"{o['held']:.0%} | {o['peak_over_rating']:.2f} | "
+        f"{m.get('held_share', 0.0):.0%} | {o['peak_over_rating']:.2f} | "
         + (f"{torque:.2f} ({o['torque_margin']:.0%})" if torque is not None and torque < 1e3 else "–")
         + f" | {o['mismatch']:.0%} |"
     )
@@ -92,7 +92,8 @@ def markdown_front(results: dict) -> str:
     if chosen is not None:
         o = chosen["objectives"]
         lines.append(
-            f"Chosen: #{chosen['number']}: holds {o['held']:.0%} of the grid, peak tension {o['peak_over_rating']:.2f} "
+            f"Chosen: #{chosen['number']}: holds {chosen['metrics']['held_share']:.0%} of the grid, peak tension "
+            f"{o['peak_over_rating']:.2f} "
             f"of its rating, torque margin {o['torque_margin']:.0%} of the motor's current limit, "
             f"{o['mass']:.2f} kg a vertebra ({o['mass'] / PROJECTED_MASS:.2f} times the projected 0.8 kg), "
             f"ratio mismatch {o['mismatch']:.0%}."
@@ -116,7 +117,7 @@ def plot_front(results: dict, path: str | Path) -> Path:
     for ax, (name, direction, _) in zip(axes.ravel(), others):
 
         def xy(rs, name=name):
-            return [r["objectives"][name] for r in rs], [r["objectives"]["held"] for r in rs]
+            return [r["objectives"][name] for r in rs], [(r.get("metrics") or {}).get("held_share", 0.0) for r in rs]
 
         bad = [r for r in records if not r["feasible"]]
         ok = [r for r in records if r["feasible"] and r["number"] not in front]
@@ -150,13 +151,14 @@ def markdown_design(result: dict) -> str:
     """One evaluated design (`candidate.evaluate`'s result) in a few lines of markdown."""
     if result.get("metrics") is None:
         return f"design could not be built: {result['error']}"
-    m, o = result["metrics"], result["objectives"]
+    m = result["metrics"]
     lines = [HEADER, design_row("design", result), ""]
     c = m["counts"]
     lines.append(
         f"Grid {m['grid']} x {m['grid']} of |theta| <= {m['theta_max_rad']:g} rad per gap: {c['reached']} reached, "
         f"{c['collide']} with rods touching, {c['out_of_travel']} out of the spindles' travel, {c['no_equilibrium']} "
-        f"without an equilibrium near the fitted angles, {c['no_ik']} without inverse statics. Held: {o['held']:.0%} "
+        f"without an equilibrium near the fitted angles, {c['no_ik']} without inverse statics. "
+        f"Held: {m['held_share']:.0%} "
         f"(the IK's own tensions within the ratings: {m['ik_held_share']:.0%}; some tension set within them, "
         f"least_peak_tension with the pretension: {m['lp_held_share']:.0%}). The least-loaded cable keeps "
         f"{m['min_slack_N']:.1f} N above its spring's initial tension (taut: {m['slack_margin_N']:g} N or more)."
@@ -205,8 +207,8 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
         "# pretension,"
         f" drums and mass hold Bend's workspace (|theta| <= {m['theta_max_rad']:g} rad per gap, a {m['grid']} x "
         f"{m['grid']} grid) within their ratings:",
-        f"# {o['held']:.0%} of the grid held ({c['reached']} poses reached, {c['collide']} with rods touching), the "
-        f"largest tension {o['peak_over_rating']:.2f} of its rating,",
+        f"# {m['held_share']:.0%} of the grid held ({c['reached']} poses reached, {c['collide']} with rods touching), "
+        f"the largest tension {o['peak_over_rating']:.2f} of its rating,",
         f"# holding torque up to {m['max_torque_Nm']:.2f} N m ({o['torque_margin']:.0%} below the motor's "
         f"{m['motor_max_torque_Nm']:g} N m), drum ratios within {o['mismatch']:.0%} of the exact IK's.",
         f"# The other numbers are the paper's (configs/spine/{d['base_spine']}.yaml). Units: m, kg, N, s.",

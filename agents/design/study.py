@@ -84,6 +84,23 @@ SEED_PARAMS = {
 }
 
 
+#: Random candidates TPE draws before it models the objectives (Optuna's default, 10, is few for 17 variables).
+STARTUP_TRIALS = 40
+
+
+def seed_trials(spec: StudySpec) -> list[dict[str, Any]]:
+    """The candidates a study starts from: the paper's design (`seed_params`) with every layout and drum-ratio choice
+    the study searches, so that the sampler has met each."""
+    dists = distributions(spec)
+    base = {k: v for k, v in seed_params(spec).items() if not k.startswith("ratios_")}
+    out = []
+    for layout in spec.layouts:
+        for ratios in LAYOUT_RATIOS[layout]:
+            params = {**base, "layout": layout, f"ratios_{layout}": ratios}
+            out.append({k: v for k, v in params.items() if k in dists})
+    return out
+
+
 def seed_params(spec: StudySpec) -> dict[str, Any]:
     """`SEED_PARAMS` with Table 3's spring (`springs.spring_for`) on both cable kinds, as shares of the study's tube
     (on the variables' steps and within their ranges)."""
@@ -345,12 +362,17 @@ CHOICE_RULE = (
 )
 
 
+def held_share(record: dict) -> float:
+    """The share of the workspace grid a record's design holds (its `held` objective without the tie-break)."""
+    return (record.get("metrics") or {}).get("held_share", 0.0)
+
+
 def choose(front: list[dict]) -> dict | None:
     """The design `CHOICE_RULE` picks on `front` (None for an empty front)."""
     if not front:
         return None
-    best = max(r["objectives"]["held"] for r in front)
-    top = [r for r in front if r["objectives"]["held"] >= best - 1e-12]
+    best = max(held_share(r) for r in front)
+    top = [r for r in front if held_share(r) >= best - 1e-12]
     for rating, ratios in ((RATING_MARGIN, MISMATCH_LIMIT), (RATING_MARGIN, math.inf), (math.inf, math.inf)):
         margins = [
             r for r in top if r["objectives"]["peak_over_rating"] <= rating and r["objectives"]["mismatch"] <= ratios
@@ -465,7 +487,7 @@ def _create_study(spec: StudySpec, records: list[dict]):
     if spec.sampler == "nsga2":
         sampler = optuna.samplers.NSGAIISampler(population_size=spec.population, seed=spec.seed)
     elif spec.sampler == "tpe":
-        sampler = optuna.samplers.TPESampler(seed=spec.seed, multivariate=True)
+        sampler = optuna.samplers.TPESampler(seed=spec.seed, multivariate=True, n_startup_trials=STARTUP_TRIALS)
     else:
         sampler = optuna.samplers.RandomSampler(seed=spec.seed)
     optuna.logging.set_verbosity(optuna.logging.WARNING)
@@ -559,7 +581,8 @@ def run_study(
         ref_path.write_text(json.dumps(refs, indent=2))
     study = _create_study(spec, records)
     if not records:
-        study.enqueue_trial({k: v for k, v in seed_params(spec).items() if k in distributions(spec)})
+        for params in seed_trials(spec):
+            study.enqueue_trial(params)
     if address:
         runner: Any = _Ray(address, workers if workers > 1 else None)
     elif workers > 1:
@@ -572,7 +595,7 @@ def run_study(
     trials: dict[int, Any] = {}
     number = max((r["number"] for r in records), default=-1) + 1
     interrupted = False
-    best = max((r["objectives"]["held"] for r in records if r["feasible"]), default=0.0)
+    best = max((held_share(r) for r in records if r["feasible"]), default=0.0)
     bar = tqdm(total=spec.candidates, initial=len(records), desc="design", unit="candidate", disable=not progress,
                file=sys.stderr)  # fmt: skip
     try:
@@ -597,7 +620,7 @@ def run_study(
                     out.write(json.dumps(rec) + "\n")
                     out.flush()
                     if rec["feasible"]:
-                        best = max(best, rec["objectives"]["held"])
+                        best = max(best, held_share(rec))
                     bar.update(1)
                     bar.set_postfix(best_held=f"{best:.0%}")
                     if len(records) % 25 == 0:
@@ -629,7 +652,7 @@ def write_results(
     from .report import markdown_front, plot_front, write_rated_configs
 
     study_dir = Path(study_dir)
-    front = sorted(pareto_front(records), key=lambda r: (-r["objectives"]["held"], r["number"]))
+    front = sorted(pareto_front(records), key=lambda r: (-held_share(r), -r["objectives"]["mass"], r["number"]))
     chosen = choose(front)
     results = {
         "status": status,
