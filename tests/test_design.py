@@ -18,6 +18,7 @@ from ultra_spine_agents.design.candidate import (
     PAPER_DESIGN,
     Design,
     design_from_mapping,
+    design_from_spine,
     evaluate,
     spring_from_mapping,
 )
@@ -241,6 +242,16 @@ def test_the_rated_spine_has_its_springs_per_kind_in_mujoco_and_the_statics(rate
     assert len(set(ratings.tolist())) == 2  # a rating per kind
     sol = u.design.inverse.solve(0.05, -0.03, 0.0)
     np.testing.assert_allclose(sol.rest_lengths, sol.lengths - sol.tensions / expected, rtol=0, atol=1e-15)
+
+
+def test_the_rated_spine_holds_its_workspace_within_its_ratings():
+    # The shipped config through the study's evaluation (the envs' reachable poses; initial tensions taken as 0):
+    # every pose of the 7 x 7 grid held with every cable 2 N taut, a 10 % margin on the ratings, the motor's torque.
+    result = evaluate(design_from_spine("rated"), slack_margin=2.0)
+    m = result["metrics"]
+    assert m["held_share"] == 1.0 and m["counts"]["reached"] == 49
+    assert m["peak_over_rating"] <= 0.9 and m["max_torque_Nm"] < m["motor_max_torque_Nm"]
+    assert m["mismatch"] <= 0.10
 
 
 def test_mujoco_holds_the_rated_spines_upright_ik_still(rated_env):

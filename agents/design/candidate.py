@@ -282,6 +282,33 @@ def design_from_mapping(data: Any, source: str | None = None) -> Design:
         raise
 
 
+def design_from_spine(spine: str = "rated") -> Design:
+    """The `Design` of a spine config (a name or path) and the layout it names (its `layout`, else `columns`): its
+    mass, spacing, q_min (and the verticals' q_mins), its layout's drums and radius, and each kind's spring as stated
+    numbers (stiffness and rating; the initial tension, which a spine config does not hold, as 0: a spring that must
+    only stay taut)."""
+    from ultra_spine_env.config import resolve_config
+
+    cfg = load_spine_config(spine)
+    layout_ref = cfg.layout or "columns"
+    layout = load_layout(layout_ref)
+    springs = {}
+    for kind in SPRING_KINDS:
+        stiffness = float(cfg.spring_stiffnesses.get(kind, cfg.stiffness))
+        rating = float(cfg.spring_ratings.get(kind, cfg.spring_rating))
+        springs[kind] = StatedSpring(stiffness, rating, 0.0, name=f"{kind} spring")
+    qv = cfg.q_mins.get("vertical")
+    return Design(
+        layout=layout_ref if layout_ref in LAYOUTS else str(resolve_config(layout_ref, "actuation")),
+        mass=cfg.mass,
+        q_min=cfg.q_min,
+        q_min_vertical=None if qv is None else float(qv),
+        spacing=cfg.spacing,
+        drum_radius=layout.drum_radius,
+        springs=springs,
+    )
+
+
 def base_layout(design: Design) -> ActuationLayout:
     """The design's layout file with its own ratios and the design's drum radius."""
     layout = load_layout(design.layout)

@@ -1,9 +1,9 @@
 # The drums of the `rated` spine (configs/spine/rated.yaml, docs/design-study.md): the paper's four column spindles
-# (columns.yaml) at the paper's 1:2:3:4, which with this spine's springs are within 7 % of what the exact IK needs at
-# the workspace's edge (elongating and contracting cables alike; the paper's spine: 25 %), on drums of 11.8 mm: the
-# workspace's farthest pose takes 92 % of the spindles' travel, and the largest holding torque is 0.99 N m.
+# (columns.yaml) at the paper's 1:2:3:4, which with this spine's springs are within 9 % of what the exact IK needs at
+# the workspace's edge (elongating and contracting cables alike; the paper's spine: 25 %), on drums of 11.5 mm: the
+# workspace's farthest pose takes 94 % of the spindles' travel, and the largest holding torque is 0.99 N m.
 name: rated
-drum_radius: 0.0118       # [m] smallest drum radius X (the paper's Eq. 12: 0.01116)
+drum_radius: 0.0115       # [m] smallest drum radius X (the paper's Eq. 12: 0.01116)
 motor:                    # at the spindle, as columns.yaml
   max_torque: 2.586       # [N m] Maxon EC 16 30 W + 157:1 at half current (paper §5.4): the current limit
   stall_torque: 5.172     # [N m] at full current
