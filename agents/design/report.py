@@ -122,7 +122,7 @@ def plot_front(results: dict, path: str | Path) -> Path:
         bad = [r for r in records if not r["feasible"]]
         ok = [r for r in records if r["feasible"] and r["number"] not in front]
         on = [r for r in records if r["number"] in front]
-        ax.scatter(*xy(bad), s=8, c="0.8", label="infeasible (springs do not fit)")
+        ax.scatter(*xy(bad), s=8, c="0.8", label="infeasible (tube, stiffness or pretension)")
         ax.scatter(*xy(ok), s=10, c="tab:blue", alpha=0.6, label="feasible")
         ax.scatter(*xy(on), s=22, c="tab:red", label="Pareto front")
         chosen = [r for r in records if r["number"] == results["chosen"]]
@@ -133,7 +133,12 @@ def plot_front(results: dict, path: str | Path) -> Path:
         ax.set_xlabel(f"{name} ({direction})")
         ax.set_ylabel("workspace held")
         if name in ("peak_over_rating", "mismatch"):
+            from matplotlib.ticker import LogLocator, NullFormatter, ScalarFormatter
+
             ax.set_xscale("log")
+            ax.xaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(ScalarFormatter())
+            ax.xaxis.set_minor_formatter(NullFormatter())
         if name == "torque_margin":
             ax.set_xlim(left=max(-1.0, ax.get_xlim()[0]))
         ax.grid(alpha=0.3)

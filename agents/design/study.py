@@ -446,7 +446,8 @@ class _Ray:
         self._ray = ray
         self._started = not ray.is_initialized()
         if self._started:
-            ray.init(address=None if address == "local" else address, include_dashboard=False, log_to_driver=False)
+            # "local": a new Ray of this machine's, never another one running here (Ray's own "local").
+            ray.init(address=address, include_dashboard=False, log_to_driver=False)
         self.capacity = capacity or max(1, int(ray.cluster_resources().get("CPU", 1)))
         self._task = ray.remote(num_cpus=1)(run_candidate)
         self._pending: list = []
