@@ -55,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
         from ultra_spine_env.checks import hold_drift
         from ultra_spine_env.physics import SpinePhysics
 
-        out.update(hold_drift(SpinePhysics.from_config(cfg, ik.cable_model), sol))
+        physics = SpinePhysics.from_config(cfg, ik.cable_model)
+        physics.set_cable_stiffness(ik.stiffness)  # the spine config's springs per kind or cable, as the statics'
+        out.update(hold_drift(physics, sol))
     if args.json:
         print(json.dumps(out, indent=2))
         return 0
