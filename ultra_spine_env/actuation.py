@@ -267,9 +267,9 @@ class Actuation:
             acc = acc + G[..., s] * phi[..., None, s]
         return self.neutral_rest_lengths - self.X * acc
 
-    def fit_angles(self, rest_lengths: np.ndarray) -> np.ndarray:
+    def fit_angles(self, rest_lengths: np.ndarray, clip: bool = True) -> np.ndarray:
         """Least-squares spindle angles [rad] whose nominal rest lengths best match `rest_lengths`,
-        clipped to the travel."""
+        clipped to the travel (`clip=False`: as the fit gives them, to see how far past the travel a pose is)."""
         target = (self.neutral_rest_lengths - rest_lengths) / self.X
         phi, *_ = np.linalg.lstsq(self.G, target, rcond=None)
-        return np.clip(phi, self.travel[:, 0], self.travel[:, 1])
+        return np.clip(phi, self.travel[:, 0], self.travel[:, 1]) if clip else phi

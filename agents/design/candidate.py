@@ -447,9 +447,7 @@ def pretension_floor(spine: SpineDesign) -> np.ndarray:
 
 def _unclipped_angles(spine: SpineDesign, rest_lengths: np.ndarray) -> np.ndarray:
     """The least-squares spindle angles [rad] of `Actuation.fit_angles`, before its clipping to the travel."""
-    act = spine.actuation
-    phi, *_ = np.linalg.lstsq(act.G, (act.neutral_rest_lengths - rest_lengths) / act.X, rcond=None)
-    return phi
+    return spine.actuation.fit_angles(rest_lengths, clip=False)
 
 
 def grid_poses(theta_max: float = THETA_MAX, n: int = GRID) -> list[tuple[float, float]]:
