@@ -279,7 +279,16 @@ def run_candidate(number: int, params: dict[str, Any], spec: dict) -> dict:
     s = StudySpec.from_dict(spec)
     try:
         design = design_of(params, s.tube)
-    except (ValueError, ConfigError) as err:
+        result = evaluate(
+            design,
+            s.grid,
+            s.theta_max,
+            s.tube,
+            max_stiffness=s.max_stiffness or None,
+            thorough=False,
+            slack_margin=s.slack_margin,
+        )
+    except Exception as err:  # noqa: BLE001 - a candidate that cannot be built or solved counts against itself
         from .candidate import worst_objectives
 
         return {
@@ -288,19 +297,10 @@ def run_candidate(number: int, params: dict[str, Any], spec: dict) -> dict:
             "objectives": worst_objectives(),
             "feasible": False,
             "constraints": {"design": 1.0},
-            "error": str(err),
+            "error": f"{type(err).__name__}: {err}",
             "metrics": None,
             "seconds": time.perf_counter() - start,
         }
-    result = evaluate(
-        design,
-        s.grid,
-        s.theta_max,
-        s.tube,
-        max_stiffness=s.max_stiffness or None,
-        thorough=False,
-        slack_margin=s.slack_margin,
-    )
     return {
         "number": number,
         "params": params,
