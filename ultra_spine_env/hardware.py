@@ -47,7 +47,7 @@ class Hardware:
         n_c = len(design.cable_names)
         return cls(
             np.repeat(G[None], n, axis=0),
-            np.full((n, n_c), float(cfg.stiffness)),
+            np.repeat(nominal_stiffness(design)[None], n, axis=0),
             np.full((n, n_c), float(cfg.damping)),
             np.ones((n, cfg.n_vertebrae - 1)),
             np.full((n, n_eyelets), float(friction)),
@@ -75,6 +75,12 @@ class Hardware:
             self.delay[i] = spine.delay
 
 
+def nominal_stiffness(design: SpineDesign) -> np.ndarray:
+    """Every cable's nominal spring constant (n_cables,) [N/m]: the spine config's, per kind or cable where it sets
+    them (`SpineConfig.spring_stiffnesses`), as the statics use it."""
+    return np.broadcast_to(design.forward.stiffness, (len(design.cable_names),)).astype(float)
+
+
 def draw(
     design: SpineDesign,
     randomization: Randomization,
@@ -91,11 +97,13 @@ def draw(
     r, cfg, G = randomization, design.spine_cfg, design.actuation.G
     n_c, n_move = len(design.cable_names), cfg.n_vertebrae - 1
 
-    def spread(value: float, width: float, size) -> np.ndarray:
-        return value * (1.0 + rng.uniform(-width, width, size)) if width else np.full(size, float(value))
+    def spread(value: float | np.ndarray, width: float, size: int) -> np.ndarray:
+        if width:
+            return value * (1.0 + rng.uniform(-width, width, size))
+        return np.array(np.broadcast_to(value, (size,)), dtype=float)
 
     G_hw = G * (1.0 + rng.uniform(-r.gear_ratio_error, r.gear_ratio_error, G.shape)) if r.gear_ratio_error else G
-    stiffness = spread(cfg.stiffness, r.stiffness_spread, n_c)
+    stiffness = spread(nominal_stiffness(design), r.stiffness_spread, n_c)
     damping = spread(cfg.damping, r.damping_spread, n_c)
     mass_scale = spread(1.0, r.mass_spread, n_move)
     mu = spread(friction, r.eyelet_friction_spread, n_eyelets) if n_eyelets else np.zeros(0)

@@ -109,7 +109,7 @@ class SpineBatch:
         self.xmat = d.xmat[b0 : b0 + N * n_vert].reshape(N, n_vert, 3, 3)
         self.xpos = d.xpos[b0 : b0 + N * n_vert].reshape(N, n_vert, 3)
         # The cable law's parameters and results, per spine and cable.
-        self.K = np.full((N, n_c), float(self.cfg.stiffness))  # [N/m]
+        self.K = np.tile(self.cfg.stiffness_of(spine.cables), (N, 1))  # [N/m] the spine config's, per cable
         self.b = np.full((N, n_c), float(self.cfg.damping))  # [N s/m]
         self.rest = np.zeros((N, n_c))  # [m]
         self._implicit = m.opt.integrator != mujoco.mjtIntegrator.mjINT_EULER

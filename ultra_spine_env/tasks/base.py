@@ -81,6 +81,16 @@ def precision_worst(q: StepQuantities):
     return q.xp.exp(-q.worst_in_thresholds)
 
 
+def over_rating(q: StepQuantities):
+    """Minus the cables' tension above their springs' rating, in units of the rating, summed over the cables:
+    -sum_c max(0, T_c - r_c) / r_c (the spine config's `spring_rating` / `spring_ratings`), 0 while every spring is
+    within its rating, -0.1 for one cable 10 % over (off unless a config weights it: a spring past its rated load
+    yields; `info["over_rating"]` flags each cable)."""
+    xp = q.xp
+    ratings = q.spring_ratings
+    return -xp.sum(xp.maximum(q.tensions - ratings, q.zero) / ratings, -1)
+
+
 class Task:
     """Base of the tasks: the reward-term registry and the reward's weighted sum."""
 
@@ -158,6 +168,7 @@ Task.reward_terms = {
     "success": success,
     "precision": precision,
     "precision_worst": precision_worst,
+    "over_rating": over_rating,
 }
 
 
