@@ -175,6 +175,79 @@ def from_mapping(cls: type[T], data: Any, *, source: str | Path | None = None, p
     return obj
 
 
+def fields_markdown(cls: type, *, keys: Mapping[str, Any] | None = None) -> str:
+    """Every field of the config dataclass `cls` as a Markdown table, from the fields' `spec`s: its dotted key,
+    type, allowed range or choices, default ("required" without one) and meaning. A nested dataclass's fields
+    follow its row as `field.sub` (those of a list of dataclasses as `field[].sub`), the keys `--set` and
+    `gym.make` overrides take. `keys` gives the allowed names of mapping fields by dotted key: an iterable of
+    names (e.g. `{"reward": Task.reward_terms}`) or a sentence. The documentation site calls it when it is
+    built (docs/hooks.py), so its tables are the code's."""
+    lines = ["| key | type | range or choices | default | meaning |", "|---|---|---|---|---|"]
+    _field_rows(cls, "", dict(keys or {}), lines)
+    return "\n".join(lines)
+
+
+def _field_rows(cls: type, prefix: str, keys: dict[str, Any], lines: list[str]) -> None:
+    hints = typing.get_type_hints(cls)
+    for f in dataclasses.fields(cls):
+        key, tp, meta = prefix + f.name, hints[f.name], f.metadata
+        if f.default is not dataclasses.MISSING:
+            default = _yaml_value(f.default)
+        elif f.default_factory is not dataclasses.MISSING:
+            default = _yaml_value(f.default_factory())
+        else:
+            default = "required"
+        allowed = _expected_range(meta) and f"`{_expected_range(meta)}`"
+        if meta.get("choices"):
+            allowed = ", ".join(f"`{c}`" for c in meta["choices"])
+        if key in keys:
+            names = keys[key]
+            allowed = names if isinstance(names, str) else "keys: " + ", ".join(f"`{n}`" for n in sorted(names))
+        cells = (f"`{key}`", _type_name(tp), allowed, default, meta.get("doc", ""))
+        lines.append("| " + " | ".join(str(c).replace("|", "\\|") for c in cells) + " |")
+        for nested, suffix in _nested_dataclasses(tp):
+            _field_rows(nested, f"{key}{suffix}.", keys, lines)
+
+
+def _nested_dataclasses(tp: Any) -> list[tuple[type, str]]:
+    """The dataclasses inside a field's type, with the key suffix of their fields ("" or "[]" for a list)."""
+    if dataclasses.is_dataclass(tp):
+        return [(tp, "")]
+    args = [a for a in typing.get_args(tp) if a is not type(None) and a is not Ellipsis]
+    if typing.get_origin(tp) is tuple:
+        return [(a, "[]") for a in dict.fromkeys(args) if dataclasses.is_dataclass(a)]
+    return [n for a in args for n in _nested_dataclasses(a)]
+
+
+def _type_name(tp: Any) -> str:
+    """A field's type in words: `float`, `float or null`, `list of float`, `[float, float]`, `mapping`, ..."""
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (typing.Union, types.UnionType):
+        names = [_type_name(a) for a in args if a is not type(None)]
+        if type(None) in args:
+            names.append("null")
+        return ", ".join(names[:-1]) + " or " + names[-1]
+    if origin is tuple:
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"list of {_type_name(args[0])}"
+        return "[" + ", ".join(_type_name(a) for a in args) + "]"
+    if tp is dict or origin is dict:
+        return "mapping"
+    if tp is Any:
+        return "any"
+    return getattr(tp, "__name__", str(tp))
+
+
+def _yaml_value(value: Any) -> str:
+    """A default as a YAML config writes it (`true`, `null`, `[0.1, 0.2]`); a dataclass's: its fields'."""
+    if dataclasses.is_dataclass(value):
+        return "its fields' defaults"
+    if isinstance(value, tuple):
+        value = list(value)
+    text = yaml.safe_dump(value, default_flow_style=True).strip()  # a scalar's ends with "\n..."
+    return f"`{text.removesuffix('...').strip()}`"
+
+
 def load_yaml(path: str | Path) -> Any:
     """Read a YAML file; a missing file or a YAML syntax error becomes a `ConfigError`."""
     path = Path(path)
