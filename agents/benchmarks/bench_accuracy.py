@@ -22,7 +22,7 @@ For each cable model (routed: the envs'; segmented: the paper's):
 `choose` picks the fastest setting within the tolerances (0.5 mm, 2.5 mrad) in every scenario, with a
 margin >= 2.5.
 
-Run: ultra-spine bench --only accuracy [--seconds S] [--json FILE]
+Run: `ultra-spine bench --only accuracy [--seconds S] [--json FILE]`
 """
 
 from __future__ import annotations

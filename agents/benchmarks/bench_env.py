@@ -15,7 +15,7 @@ For each registered id, on one core:
   simulation (implicitfast at 1 ms, 20 timesteps per control period), measured side by side.
 Raw blocks, env blocks and resets are interleaved (see _common.py); both clocks are reported.
 
-Run: python -m ultra_spine_agents.benchmarks.bench_env [--seconds S] [--json FILE]
+Run: `python -m ultra_spine_agents.benchmarks.bench_env [--seconds S] [--json FILE]`
 """
 
 from __future__ import annotations

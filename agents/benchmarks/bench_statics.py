@@ -12,7 +12,7 @@
   vertebra is within 1e-6 m of the IK pose (measured only with a budget of 1 s or more: it takes
   about a second per pose).
 
-Run: python -m ultra_spine_agents.benchmarks.bench_statics [--seconds S] [--json FILE]
+Run: `python -m ultra_spine_agents.benchmarks.bench_statics [--seconds S] [--json FILE]`
 """
 
 from __future__ import annotations

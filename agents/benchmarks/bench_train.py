@@ -17,7 +17,7 @@ threads). No callbacks: evaluations and checkpoints of a real run come on top.
   the process may use; interleaved with both SB3 models (`train_steps_per_s_by_algo`; the config's own
   thread count gives sbx_over_sb3_config_threads).
 
-Run: python -m ultra_spine_agents.benchmarks.bench_train [--seconds S] [--json FILE]
+Run: `python -m ultra_spine_agents.benchmarks.bench_train [--seconds S] [--json FILE]`
 """
 
 from __future__ import annotations

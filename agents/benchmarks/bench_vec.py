@@ -15,7 +15,7 @@ processes run beside this one, so only elapsed time means anything):
 Figures: native_vec_speedup (N = 32, all cores, over single), native_over_capacity (that over
 parallel_capacity), native_over_raw (env steps x substeps over the raw rate), vec_speedup (subproc).
 
-Run: ultra-spine bench --only vec [--seconds S] [--json FILE] [--plot FILE.png]
+Run: `ultra-spine bench --only vec [--seconds S] [--json FILE] [--plot FILE.png]`
 """
 
 from __future__ import annotations

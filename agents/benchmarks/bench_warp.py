@@ -13,7 +13,7 @@ same run, the resets' host cost, and SB3's PPO training on the warp backend.
   and its update, after one untimed).
 
 On a GPU: ultra-spine bench --only warp --device cuda (sizes 1 .. 65,536 where memory allows).
-Run: ultra-spine bench --only warp [--device cpu|cuda] [--sizes 1,4,16] [--seconds S] [--json FILE]
+Run: `ultra-spine bench --only warp [--device cpu|cuda] [--sizes 1,4,16] [--seconds S] [--json FILE]`
 """
 
 from __future__ import annotations

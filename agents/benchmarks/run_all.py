@@ -16,8 +16,8 @@ two clocks: `cpu` (the benchmark thread's CPU time: what the code costs) and `wa
 which on a shared machine also counts other processes' turns). The targets are judged on `cpu`, and
 vec_speedup and the training figures on `wall`, the only clock that covers worker processes.
 
-Run: ultra-spine bench [--seconds S] [--json FILE] [--only env,statics,vec,train] [--smoke]
-     ultra-spine bench --only warp --device cuda|cpu [--sizes 1,64,1024]
+Run: `ultra-spine bench [--seconds S] [--json FILE] [--only env,statics,vec,train] [--smoke]`
+     `ultra-spine bench --only warp --device cuda|cpu [--sizes 1,64,1024]`
 (also python -m ultra_spine_agents.benchmarks.run_all, same options).
 """
 
