@@ -1,5 +1,6 @@
-"""The README is a user guide of at most 15 kB that describes what `python train.py` runs, and the docs cite only
-files the repository has."""
+"""The README is a user guide of at most 15 kB that describes what `python train.py` runs, no docs page is over
+20 kB, and the docs cite only files the repository has (the site's own links and anchors: `mkdocs build --strict`
+in .ci/run)."""
 
 import re
 from pathlib import Path
@@ -7,11 +8,16 @@ from pathlib import Path
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
-DOCS = [REPO / "README.md", *sorted((REPO / "docs").glob("*.md"))]
+DOCS = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
 
 
 def test_readme_is_at_most_15_kb():
     assert (REPO / "README.md").stat().st_size <= 15_000
+
+
+@pytest.mark.parametrize("page", DOCS[1:], ids=lambda p: str(p.relative_to(REPO / "docs")))
+def test_no_docs_page_is_over_20_kb(page):
+    assert page.stat().st_size <= 20_000, f"{page.relative_to(REPO)}: split it (docs/results/ holds the studies)"
 
 
 def test_the_readme_describes_the_config_python_train_py_runs():
@@ -25,10 +31,10 @@ def test_the_readme_describes_the_config_python_train_py_runs():
     assert f"runs/{DEFAULT_CONFIG.stem}_s0_<time>/evaluation.json" in intro
 
 
-@pytest.mark.parametrize("doc", DOCS, ids=lambda p: p.name)
+@pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(REPO)))
 def test_every_linked_file_exists(doc):
     text = doc.read_text()
-    for target in re.findall(r"\]\(([^)#]+)\)", text):  # Markdown links and images
+    for target in re.findall(r"\]\(([^)\s#]+)[)#]", text):  # Markdown links and images, anchors aside
         if "://" in target:
             continue
         assert (doc.parent / target).exists(), f"{doc.name} links {target}, which does not exist"

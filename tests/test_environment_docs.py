@@ -1,6 +1,8 @@
-"""docs/environments.md cannot go stale: its info-keys table is the code's, every key a step gives is in it, the
-vector env's options table names every keyword the vector env takes; the observation's layout prints usefully."""
+"""docs/environments.md cannot go stale: its info-keys table is the code's (generated when the site is built), every
+key a step gives is in it, the vector env's options table names every keyword the vector env takes; the
+observation's layout prints usefully."""
 
+import importlib.util
 import inspect
 import re
 from pathlib import Path
@@ -13,17 +15,28 @@ import ultra_spine_env
 from ultra_spine_env.core import INFO_KEYS, info_keys_markdown
 from ultra_spine_env.vector import UltraSpineVectorEnv
 
-DOC = (Path(__file__).resolve().parent.parent / "docs" / "environments.md").read_text()
+DOCS = Path(__file__).resolve().parent.parent / "docs"
+DOC = (DOCS / "environments.md").read_text()
+_spec = importlib.util.spec_from_file_location("docs_hooks", DOCS / "hooks.py")
+hooks = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(hooks)
+#: The page as the site shows it: docs/hooks.py's generators run on its markers.
+RENDERED = hooks.render(DOC)
+
+
+def _info_keys_section(text: str) -> str:
+    return text.split("\n## Info keys\n")[1].split("\n## ")[0]
 
 
 def _documented_keys() -> set[str]:
-    table = DOC.split("<!-- info-keys")[1].split("<!-- /info-keys -->")[0]
-    return set(re.findall(r"^\| `([\w<>]+)` \|", table, flags=re.M))
+    return set(re.findall(r"^\| `([\w<>]+)` \|", _info_keys_section(RENDERED), flags=re.M))
 
 
 def test_the_info_keys_table_is_the_codes():
-    table = DOC.split("info_keys_markdown -->\n")[1].split("\n<!-- /info-keys -->")[0]
-    assert table == info_keys_markdown(), "regenerate docs/environments.md's table: info_keys_markdown()"
+    section = _info_keys_section(DOC)
+    assert section.count("\n<!-- generate: info_keys -->\n") == 1, "the section's table is generated, not copied"
+    assert "| `tip_orientation_error` |" not in section  # no stale copy beside it
+    assert info_keys_markdown() in _info_keys_section(RENDERED)
 
 
 @pytest.mark.parametrize("env_id", list(ultra_spine_env.ENV_IDS))

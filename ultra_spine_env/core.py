@@ -270,8 +270,8 @@ INFO_KEYS = (
 
 
 def info_keys_markdown() -> str:
-    """Every key of a step's info as a Markdown table (docs/environments.md holds it; a test keeps the two
-    equal): each `InfoKey` with its unit, content and what a diverged step reports, then the reward terms'
+    """Every key of a step's info as a Markdown table (docs/environments.md's, generated when the site is built:
+    docs/hooks.py): each `InfoKey` with its unit, content and what a diverged step reports, then the reward terms'
     `reward_<term>` (the terms every task has: `Task`'s own)."""
     from .tasks.base import Task
 
