@@ -1,4 +1,4 @@
-"""The README is a user guide of at most 15 kB that describes what `python train.py` runs, no docs page is over
+"""The README is a user guide of at most 12 kB that describes what `python train.py` runs, no docs page is over
 20 kB, and the docs cite only files the repository has (the site's own links and anchors: `mkdocs build --strict`
 in .ci/run)."""
 
@@ -11,8 +11,8 @@ REPO = Path(__file__).resolve().parent.parent
 DOCS = [REPO / "README.md", *sorted((REPO / "docs").rglob("*.md"))]
 
 
-def test_readme_is_at_most_15_kb():
-    assert (REPO / "README.md").stat().st_size <= 15_000
+def test_readme_is_at_most_12_kb():
+    assert (REPO / "README.md").stat().st_size <= 12_000
 
 
 @pytest.mark.parametrize("page", DOCS[1:], ids=lambda p: str(p.relative_to(REPO / "docs")))
@@ -31,6 +31,11 @@ def test_the_readme_describes_the_config_python_train_py_runs():
     assert f"runs/{DEFAULT_CONFIG.stem}_s0_<time>/evaluation.json" in intro
 
 
+def _slug(heading: str) -> str:
+    """A heading's anchor as GitHub and MkDocs' toc both make it (for the headings these docs have)."""
+    return re.sub(r"[\s]+", "-", re.sub(r"[^\w\s-]", "", heading.strip().lower()))
+
+
 @pytest.mark.parametrize("doc", DOCS, ids=lambda p: str(p.relative_to(REPO)))
 def test_every_linked_file_exists(doc):
     text = doc.read_text()
@@ -38,6 +43,16 @@ def test_every_linked_file_exists(doc):
         if "://" in target:
             continue
         assert (doc.parent / target).exists(), f"{doc.name} links {target}, which does not exist"
+
+
+def test_the_readmes_anchors_exist():
+    """The README is read on GitHub, outside the site's strict build: its links' anchors are checked here."""
+    readme = (REPO / "README.md").read_text()
+    links = re.findall(r"\]\(([^)\s#]+\.md)#([^)\s]+)\)", readme)
+    assert links
+    for target, anchor in links:
+        headings = re.findall(r"^#+ (.+)$", (REPO / target).read_text(), flags=re.M)
+        assert anchor in {_slug(h) for h in headings}, f"README links {target}#{anchor}: no such heading"
 
 
 def test_no_file_cites_a_file_the_repository_lacks():
