@@ -1,5 +1,5 @@
 """Each registered id's behaviour is pinned by its version: a change that moves results fails here until the id's
-version is bumped, docs/design.md's versions table says why, and the digests are written again
+version is bumped, docs/versions.md's table says why, and the digests are written again
 (`python -m ultra_spine_env.digest --write tests/data/env_digests.json`)."""
 
 import json
@@ -18,7 +18,7 @@ from ultra_spine_env.env_config import load_env_config
 REPO = Path(__file__).resolve().parent.parent
 STORED = json.loads((REPO / "tests" / "data" / "env_digests.json").read_text())
 HOW = (
-    "a change moved this id's results: bump ultra_spine_env.ENV_VERSION, add a row to docs/design.md's versions "
+    "a change moved this id's results: bump ultra_spine_env.ENV_VERSION, add a row to docs/versions.md's "
     "table saying what changed, and write the digests again (python -m ultra_spine_env.digest --write "
     "tests/data/env_digests.json)"
 )
@@ -38,8 +38,7 @@ def test_every_id_behaves_as_its_version_recorded(digests, env_id):
 
 
 def test_the_versions_table_says_what_the_current_version_changed():
-    design = (REPO / "docs" / "design.md").read_text()
-    table = re.split(r"^## (?:\d+\. )?Versions$", design, flags=re.M)[1].split("\n## ", 1)[0]
+    table = (REPO / "docs" / "versions.md").read_text()
     rows = re.findall(r"^\| v(\d+) \|", table, flags=re.M)
     assert str(ultra_spine_env.ENV_VERSION) in rows
     assert int(rows[-1]) == ultra_spine_env.ENV_VERSION  # the newest last

@@ -29,7 +29,7 @@ __all__ = [
     "is_tracking_id",
 ]
 
-#: The version of every registered id (docs/design.md's versions table says what each changed).
+#: The version of every registered id (docs/versions.md's table says what each changed).
 ENV_VERSION = 2
 #: Registered ids and their env configs (configs/env/<name>.yaml).
 ENV_IDS = {
@@ -63,7 +63,7 @@ def env_id_error(env_id: str) -> str | None:
     if current in ENV_IDS and version.isdigit():
         return (
             f"env id {env_id!r} is deprecated: use {current!r} (a version names one set of physics, observation and "
-            "reward; docs/design.md's versions table says what each changed)"
+            "reward; docs/versions.md's table says what each changed)"
         )
     from .config import did_you_mean
 

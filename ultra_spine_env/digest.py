@@ -6,7 +6,7 @@ observation entry, for the reward and per info key, to its sum of magnitudes and
 projections. A change that moves results (a physics constant, an observation entry, a reward weight) moves
 them far beyond the last-bit differences of another machine's floating point, which stay below `RTOL` of the
 magnitudes. tests/data/env_digests.json holds the digest of every registered id; regenerate it, once the
-version is bumped and docs/design.md's versions table says why, with
+version is bumped and docs/versions.md's table says why, with
 
     python -m ultra_spine_env.digest --write tests/data/env_digests.json
 """

@@ -118,7 +118,7 @@ class UltraSpineEnv(gym.Env):
     about 12 mrad); the optional entries `spindle_correction`, `correction_integral`, `last_action` and
     `gear_ratio_error`, the reward terms `action_rate` and `precision_worst`, `action_curve: cubic`.
     v0 (package 0.2): first release.
-    docs/design.md's versions table says more; tests/test_digests.py pins each version's behaviour.
+    docs/versions.md's table says more; tests/test_digests.py pins each version's behaviour.
     """
 
     metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
