@@ -8,7 +8,8 @@ import pytest
 import ultra_spine_env  # noqa: F401  (registers the ids)
 from ultra_spine_env.physics import SpinePhysics
 from ultra_spine_env.rotations import exp_map, log_map, mat_to_quat_batch, quat_error_matrix
-from ultra_spine_env.statics import ForwardStatics, InverseStatics, _exp_rows
+from ultra_spine_env.statics import ForwardStatics, InverseStatics
+from ultra_spine_env.statics.forward import _exp_rows
 from ultra_spine_env.tasks import tip_errors
 
 
