@@ -18,9 +18,9 @@ SHAPES = {  # per reading field, its shape after the leading N: 4 moving vertebr
     "qvel": (4, 6),
     "tensions": (32,),
     "motor_torque": (4,),
-    "phi": (4,),
-    "at_limit": (4,),
-    "stalled": (4,),
+    "spindle_angles": (4,),
+    "spindle_at_limit": (4,),
+    "motor_stalled": (4,),
     "diverged": (),
     "rods_touch": (),
 }
@@ -51,7 +51,9 @@ def test_both_plants_implement_the_protocol_and_read_alike():
         readings[name] = {f: xp.to_numpy(getattr(reading, f)) for f in SHAPES}
         core.close()
     if "warp" in readings:  # the same seeds, the same hardware and drive: the same spindle angles
-        np.testing.assert_allclose(readings["warp"]["phi"], readings["mujoco"]["phi"], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(
+            readings["warp"]["spindle_angles"], readings["mujoco"]["spindle_angles"], rtol=0, atol=1e-9
+        )
         np.testing.assert_allclose(readings["warp"]["qpos"], readings["mujoco"]["qpos"], rtol=0, atol=1e-5)
 
 

@@ -98,18 +98,7 @@ def make_task(
     for key in ("observe_spindle_correction", "observe_correction_integral"):
         if getattr(config, key):
             raise ConfigError(f"{key} is for the set-point tasks (bend, bend_twist), not a tracking task", key=key)
-    t = config.track
-    return cls(
-        **common,
-        control_dt=config.control_dt,
-        steps=length,
-        profile=t.profile,
-        waypoints=t.waypoints,
-        bend_amplitude=t.bend_amplitude,
-        max_speed_fraction=t.max_speed_fraction,
-        knot_spacing=t.knot_spacing,
-        preview=tuple(t.preview),
-    )
+    return cls(**common, control_dt=config.control_dt, steps=length, reference=config.track)
 
 
 def observation_structure_of(
@@ -236,9 +225,7 @@ class SpineStep:
                     f"{sorted(backend_options)}; use backend='warp'"
                 )
             self.xp = xp = NUMPY
-            self.plant: Plant = MujocoPlant(
-                d, c.control_dt, c.randomization, N, threads, c.actuation_delay, c.eyelet_friction
-            )
+            self.plant: Plant = MujocoPlant(d, c, N, threads)
         elif backend == "warp":
             from .warp_plant import WarpPlant
 
@@ -296,16 +283,8 @@ class SpineStep:
             action=action,
             last_action=last_action,
             steps=steps,
-            spindle_angles=reading.phi,
-            motor_torque=reading.motor_torque,
-            tensions=reading.tensions,
-            qpos=reading.qpos,
-            qvel=reading.qvel,
-            spindle_at_limit=reading.at_limit,
-            motor_stalled=reading.stalled,
-            diverged=reading.diverged,
-            rods_touch=reading.rods_touch,
             hardware_G=hw_G if rows is None else hw_G[rows],
+            **reading.fields(),
             **self.task.quantities(*reading.tip_pose, steps, rows),
         )
 

@@ -20,7 +20,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from .design import SpineDesign
-from .env_config import Randomization
+from .env_config import EnvConfig, Randomization
 from .hardware import Hardware, draw, start_state
 from .motor import Drive
 from .physics import SpineBatch, SpinePhysics
@@ -30,7 +30,7 @@ from .physics import SpineBatch, SpinePhysics
 class PlantReading:
     """The state of N spines after a step or a reset: what the tasks, the observation and the infos read, arrays
     with a leading axis N (of the plant's namespace: numpy, or torch on the warp backend's device; views, valid
-    until the next step or reset).
+    until the next step or reset), under the names `quantities.StepQuantities` gives them.
 
     Attributes:
         qpos, qvel: the moving vertebrae's free-joint positions (N, n-1, 7) [m, quaternion w x y z] and
@@ -38,9 +38,9 @@ class PlantReading:
             qpos[:, -1]).
         tensions: every cable's tension (N, n_cables) [N].
         motor_torque: the load torque each spindle's motor holds (N, n_spindles) [N m].
-        phi: the spindle angles (N, n_spindles) [rad].
-        at_limit, stalled: per spindle (N, n_spindles) bool: its angle at a travel limit; its motor stalled at
-            some timestep of the period (False after a reset).
+        spindle_angles: (N, n_spindles) [rad].
+        spindle_at_limit, motor_stalled: per spindle (N, n_spindles) bool: its angle at a travel limit; its motor
+            stalled at some timestep of the period (False after a reset).
         diverged: (N,) bool: the state is non-finite or huge (`physics.MAX_VALUE`).
         rods_touch: (N,) bool: rods of neighbouring vertebrae touch.
     """
@@ -49,9 +49,9 @@ class PlantReading:
     qvel: Any
     tensions: Any
     motor_torque: Any
-    phi: Any
-    at_limit: Any
-    stalled: Any
+    spindle_angles: Any
+    spindle_at_limit: Any
+    motor_stalled: Any
     diverged: Any
     rods_touch: Any
 
@@ -59,6 +59,10 @@ class PlantReading:
     def tip_pose(self) -> tuple[Any, Any]:
         """The top vertebrae's quaternions (N, 4) (w x y z) and centroids (N, 3) [m] (views of `qpos`)."""
         return self.qpos[:, -1, 3:], self.qpos[:, -1, :3]
+
+    def fields(self) -> dict[str, Any]:
+        """The reading as {name: array}."""
+        return {f: getattr(self, f) for f in self.__slots__}
 
     def rows(self, idx: Any) -> PlantReading:
         """The reading of the spines `idx` (an index of the arrays' namespace)."""
@@ -119,28 +123,19 @@ class MujocoPlant:
 
     Args:
         design: the nominal spine.
-        control_dt: the control period [s] (a whole number of MuJoCo timesteps).
-        randomization: the spreads the hardware is drawn from at each `reset`.
+        config: the env config: its control period [s] (a whole number of MuJoCo timesteps), the spreads the
+            hardware is drawn from at each `reset` (`randomization`), the actuation delay [s] (a command takes
+            effect this long after the step that gives it, rounded to timesteps; `randomization.actuation_delay`
+            adds a drawn one per episode) and the eyelets' friction coefficient (None: the spine config's
+            `eyelet_friction`; with friction the routed cables are modelled piece by piece, `physics.SpineBatch`).
         n_spines: N.
         threads: MuJoCo models, one thread each (at most N).
-        delay: the actuation delay [s]: a command takes effect this long after the step that gives it, rounded
-            to timesteps (`randomization.actuation_delay` adds a drawn one per episode).
-        friction: the eyelets' friction coefficient (None: the spine config's `eyelet_friction`); with friction
-            the routed cables are modelled piece by piece (`physics.SpineBatch`).
     """
 
-    def __init__(
-        self,
-        design: SpineDesign,
-        control_dt: float,
-        randomization: Randomization,
-        n_spines: int = 1,
-        threads: int = 1,
-        delay: float = 0.0,
-        friction: float | None = None,
-    ):
+    def __init__(self, design: SpineDesign, config: EnvConfig, n_spines: int = 1, threads: int = 1):
+        control_dt, delay, friction = config.control_dt, config.actuation_delay, config.eyelet_friction
         self.design = design
-        self.randomization = randomization
+        self.randomization = randomization = config.randomization
         cfg, act = design.spine_cfg, design.actuation
         if friction is not None and friction != cfg.eyelet_friction:
             cfg = cfg.replace(eyelet_friction=friction)  # the MuJoCo model's; the design stays frictionless

@@ -145,22 +145,16 @@ class PoseTask(Task):
             )  # fmt: skip
         return entries
 
-    def _error_entries(self) -> list[Entry]:
+    def _error_entries(
+        self,
+        rotation: str = "tip orientation error, rotation vector from the tip to the target",
+        position: str = "tip position error, target centroid minus tip centroid",
+    ) -> list[Entry]:
+        """The tip's errors against the target (or reference) now, written as one block: `rotation`, `position` are
+        their docs."""
         return [
-            Entry(
-                "tip_rotation_error",
-                3,
-                "rad",
-                "tip orientation error, rotation vector from the tip to the target",
-                _tip_errors,  # both error entries, end to end
-                span=2,
-            ),
-            Entry(
-                "tip_position_error",
-                3,
-                "m",
-                "tip position error, target centroid minus tip centroid",
-            ),
+            Entry("tip_rotation_error", 3, "rad", rotation, _tip_errors, span=2),  # both error entries, end to end
+            Entry("tip_position_error", 3, "m", position),
         ]
 
     # --- targets ---

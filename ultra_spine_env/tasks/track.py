@@ -16,7 +16,6 @@ the feed-forward command (what `ik_open_loop` drives to); the observation holds 
 
 from __future__ import annotations
 
-from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -25,7 +24,10 @@ from ..arrays import NUMPY
 from ..design import Pose, SpineDesign
 from ..observation import Entry
 from ..rotations import exp_map, log_map_batch, mat_to_quat_batch, quat_error_matrix
-from .pose import PoseTask, _tip_errors
+from .pose import PoseTask
+
+ROTATION_ERROR = "rotation vector from the tip to the reference's"
+POSITION_ERROR = "the reference's tip centroid minus the tip's"
 
 
 class TrackTask(PoseTask):
@@ -33,14 +35,12 @@ class TrackTask(PoseTask):
     `PoseTask`'s, against the reference at the current step.
 
     Args:
-        design: the nominal spine.
-        name: "track" (psi = 0) or "track_twist".
-        theta_max, psi_max: the workspace box of the random references [rad per gap].
-        success_orientation, success_position: thresholds of `is_success` [rad], [m].
-        weights: reward term weights.
+        design, args, kwargs: as for `PoseTask` (name "track", psi = 0, or "track_twist"; theta_max, psi_max: the
+            workspace box of the random references [rad per gap]; the success thresholds, the reward's weights, N
+            and the episode's length).
         control_dt: the control period [s]; steps: the reference's length in control periods (the episode's).
-        profile, waypoints, bend_amplitude, max_speed_fraction, knot_spacing [s], preview [s]: the
-            reference (module docstring).
+        reference: the reference's profile, waypoints, bend amplitude, largest speed, knot spacing [s] and preview
+            times [s] (an `env_config.TrackConfig`; module docstring).
     """
 
     tracks = True
@@ -48,30 +48,20 @@ class TrackTask(PoseTask):
     def __init__(
         self,
         design: SpineDesign,
-        name: str,
-        theta_max: float,
-        psi_max: float,
-        success_orientation: float,
-        success_position: float,
-        weights: Mapping[str, float],
+        *args: Any,
         control_dt: float,
         steps: int,
-        profile: str = "random",
-        waypoints: int = 3,
-        bend_amplitude: float = 0.12,
-        max_speed_fraction: float = 0.6,
-        knot_spacing: float = 0.2,
-        preview: tuple[float, ...] = (0.1, 0.2, 0.4),
+        reference: Any,
         n_spines: int = 1,
-        episode_steps: int | None = None,
         xp: Any = NUMPY,
+        **kwargs: Any,
     ):
         self.xp = xp
         self.control_dt, self.steps = control_dt, steps
-        self.profile, self.waypoints = profile, waypoints
-        self.bend_amplitude, self.max_speed_fraction = bend_amplitude, max_speed_fraction
-        self.knot_spacing = knot_spacing
-        self.preview_times = tuple(preview)
+        self.profile, self.waypoints = reference.profile, reference.waypoints
+        self.bend_amplitude, self.max_speed_fraction = reference.bend_amplitude, reference.max_speed_fraction
+        self.knot_spacing = reference.knot_spacing
+        self.preview_times = tuple(reference.preview)
         self._offsets = [int(round(t / control_dt)) for t in self.preview_times]
         self.design = design
         # d(nominal spindle angles)/d(theta_x, theta_y, psi) at upright, to estimate a reference's speed.
@@ -89,18 +79,7 @@ class TrackTask(PoseTask):
         self.waypoints_value: list[np.ndarray] = [np.zeros((0, 3))] * N
         self.reference_scale = np.ones(N)
         self._knots: list = [None] * N  # (knot times, reachable poses, family poses) per spine
-        super().__init__(
-            design,
-            name,
-            theta_max,
-            psi_max,
-            success_orientation,
-            success_position,
-            weights,
-            n_spines,
-            episode_steps=episode_steps,
-            xp=xp,
-        )
+        super().__init__(design, *args, n_spines=n_spines, xp=xp, **kwargs)
 
     per_spine = PoseTask.per_spine + (
         "ref_theta",
@@ -131,20 +110,7 @@ class TrackTask(PoseTask):
                 f"the reference's nominal spindle angles {', '.join(f'{t:g}' for t in self.preview_times)} s ahead",
                 lambda q: q.preview,
             ),
-            Entry(
-                "tip_rotation_error",
-                3,
-                "rad",
-                "rotation vector from the tip to the reference's",
-                _tip_errors,  # both error entries, end to end
-                span=2,
-            ),
-            Entry(
-                "tip_position_error",
-                3,
-                "m",
-                "the reference's tip centroid minus the tip's",
-            ),
+            *self._error_entries(ROTATION_ERROR, POSITION_ERROR),
         ]
 
     # --- the reference ---
