@@ -117,14 +117,14 @@ def check_actions(actions: Any, shape: tuple[int, ...], xp: Any = NUMPY) -> Any:
     or a NaN or infinite entry, naming it."""
     if not xp.is_numpy:
         return _check_tensor_actions(actions, shape, xp)
-    a = np.asarray(actions)
+    a = np.asanyarray(actions)
     if a.dtype.kind not in "fiu":
         raise ValueError(f"action dtype must be a real number type (float or int, cast to float64), got {a.dtype}")
     if a.shape != shape:
         raise ValueError(f"action must have shape {shape}, got {a.shape}")
     if np.count_nonzero(np.isfinite(a)) != a.size:
         raise ValueError(_not_finite(a.astype(np.float64)))
-    return np.minimum(np.maximum(a, _LOW), _HIGH)  # float64 (numpy's own scalars promote)
+    return np.fmin(np.fmax(a, _LOW), _HIGH)  # float64 (numpy's own scalars promote); finite, so fmin is min
 
 
 #: The action's bounds, as float64 scalars of numpy's (a Python float would keep a float32 action float32).
@@ -143,7 +143,7 @@ def _not_finite(a: np.ndarray) -> str:
 def _check_tensor_actions(actions: Any, shape: tuple[int, ...], xp: Any) -> Any:
     """`check_actions` for the warp backend: a tensor (on any device) or an array, as float64 on the device."""
     torch = xp.torch
-    a = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asarray(actions))
+    a = actions if isinstance(actions, torch.Tensor) else torch.as_tensor(np.asanyarray(actions))
     if a.dtype == torch.bool or a.is_complex():
         raise ValueError(f"action dtype must be a real number type, got {a.dtype}")
     if tuple(a.shape) != shape:
@@ -195,6 +195,7 @@ class SpineStep:
             `warp_plant.WarpPlant`, the step's arrays torch tensors on `device`; needs the warp extra).
         device: the warp backend's device ("cpu", "cuda", "cuda:1", ...; default "cpu").
         episode_steps: the episodes' length in control steps (-1: the config's episode_duration; None: no end).
+        one_env: the step of one env (N = 1), whose actions are (n_spindles,) (else (N, n_spindles)).
         backend_options: the warp backend's `WarpPlant` options (nconmax, njmax, graph).
 
     Attributes:
@@ -213,6 +214,7 @@ class SpineStep:
         backend: str = "mujoco",
         device: str | None = None,
         episode_steps: int | None = -1,
+        one_env: bool = False,
         **backend_options: Any,
     ):
         self.config = c = config
@@ -234,6 +236,8 @@ class SpineStep:
         else:
             raise ValueError(f"backend must be 'mujoco' or 'warp', got {backend!r}")
         self.backend = backend
+        #: The shape of the actions `step` takes (its face's: one env's (n_spindles,), a vector env's (N, n_spindles)).
+        self.action_shape = (d.n_spindles,) if one_env else (N, d.n_spindles)
         self.task = make_task(d, c, N, xp, episode_steps)
         self.structure = ObservationStructure(observation_entries(d, c, self.task, xp))
         self.dt = self.plant.dt
@@ -250,7 +254,6 @@ class SpineStep:
         self.state = EpisodeState(xp.zeros(N, dtype=xp.int64), xp.zeros((N, s)), xp.zeros((N, size), xp.float32), {})
         # The observation before noise (float64): the per-episode entries' values stay here from a reset.
         self._work = xp.zeros((N, size))
-        self._cubic = c.action_curve == "cubic"
         task = self.task
         zero_d = xp.asarray  # numbers as 0-d arrays: an operation with one is quicker than with a float
         self._constants = {
@@ -273,14 +276,14 @@ class SpineStep:
         return idx if self.xp.is_numpy else self.xp.asarray(idx)
 
     # --- what a step or a reset computes ---
-    def _quantities(self, reading: PlantReading, action: Any, last_action: Any, steps: Any, rows=None):
+    def _quantities(self, reading: PlantReading, last_action: Any, steps: Any, rows=None):
         """The `StepQuantities` of the spines `rows` (None: all; an index of the step's arrays) from their plant
-        reading, action, last action and control steps since their reset (this one included)."""
+        reading (the action taken among it), last action and control steps since their reset (this one
+        included)."""
         hw_G = self.plant.hardware.G
         return StepQuantities(
             self._constants,
-            n=len(action),
-            action=action,
+            n=len(steps),
             last_action=last_action,
             steps=steps,
             hardware_G=hw_G if rows is None else hw_G[rows],
@@ -337,8 +340,7 @@ class SpineStep:
         ix = self.index_of(idx)
         st.steps[ix] = 0
         st.last_action[ix] = 0.0
-        zeros = xp.zeros((len(idx), self.design.n_spindles))
-        q = self._quantities(plant.reading().rows(ix), zeros, zeros, st.steps[ix], ix)
+        q = self._quantities(plant.reading().rows(ix), xp.zeros((len(idx), self.design.n_spindles)), st.steps[ix], ix)
         for e in self._carried:
             value = q.carried[e.name] = e.carry.start(q)
             memory = st.memory.get(e.name)
@@ -355,13 +357,15 @@ class SpineStep:
 
     # --- steps ---
     def step(self, actions: Any, reset: Any = None) -> StepResult:
-        """Every spine takes a step with its action (N, n_spindles) in [-1, 1] (`check_actions`' output): the
-        drive, the physics, then everything the step gives back (module docstring). The spines of the host mask
-        `reset` (N,) are reset after the step instead (NEXT_STEP autoresets: their step is discarded; their rows
-        hold their first observations and infos, reward 0, neither terminated nor truncated)."""
+        """Every spine takes a step with its action, spindle speed commands of `action_shape` (any real dtype; clipped
+        to [-1, 1]; `check_actions`): the drive, the physics, then everything the step gives back (module
+        docstring). The spines of the host mask `reset` (N,) are reset after the step instead (NEXT_STEP
+        autoresets: their step is discarded; their rows hold their first observations and infos, reward 0,
+        neither terminated nor truncated)."""
         task, st = self.task, self.state
-        reading = self.plant.advance(actions * actions * actions if self._cubic else actions)
-        q = self._quantities(reading, actions, st.last_action, st.steps + 1)
+        actions = check_actions(actions, self.action_shape, self.xp).reshape(self.n, -1)
+        reading = self.plant.advance(actions)
+        q = self._quantities(reading, st.last_action, st.steps + 1)
         memory = st.memory
         for e in self._carried:
             q.carried[e.name] = e.carry.advance(q, memory[e.name])

@@ -16,7 +16,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .core import SpineStep, check_actions
+from .core import SpineStep
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError, DisplayError
 
@@ -133,7 +133,7 @@ class UltraSpineEnv(gym.Env):
         if render_mode not in (None, *self.metadata["render_modes"]):
             raise ValueError(f"render_mode must be None, 'human' or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self.core = core = SpineStep(self.config, 1)
+        self.core = core = SpineStep(self.config, 1, one_env=True)
         self.design, self.plant, self.task = core.design, core.plant, core.task
         self.dt = core.dt
         self.observation_structure = core.structure
@@ -197,8 +197,7 @@ class UltraSpineEnv(gym.Env):
         return obs[0], one_env(info)
 
     def step(self, action: Any):
-        a = check_actions(action, self.action_space.shape)
-        r = self.core.step(a[None])
+        r = self.core.step(action)
         if self.render_mode == "human":
             self._show()
         return r.obs[0], r.reward.item(), bool(r.terminated[0]), bool(r.truncated[0]), one_env(r.info)

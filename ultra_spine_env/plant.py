@@ -33,6 +33,7 @@ class PlantReading:
     until the next step or reset), under the names `quantities.StepQuantities` gives them.
 
     Attributes:
+        action: the action each spine's drive took (N, n_spindles) in [-1, 1] (zeros after a reset).
         qpos, qvel: the moving vertebrae's free-joint positions (N, n-1, 7) [m, quaternion w x y z] and
             velocities (N, n-1, 6) [m/s world, rad/s vertebra frame], base frame (the top vertebra's pose is
             qpos[:, -1]).
@@ -45,6 +46,7 @@ class PlantReading:
         rods_touch: (N,) bool: rods of neighbouring vertebrae touch.
     """
 
+    action: Any
     qpos: Any
     qvel: Any
     tensions: Any
@@ -96,10 +98,10 @@ class Plant(Protocol):
     def resets_done(self, idx: np.ndarray) -> None:
         """The resets of the spines `idx` are complete (a backend may write them to its device here)."""
 
-    def advance(self, command: Any) -> PlantReading:
-        """One control period: spindle s of spine k commanded to command[k, s] * max_speed [rad/s] (command (N,
-        n_spindles) in [-1, 1]) after the spine's actuation delay, driven at every timestep as far as its load
-        allows, within its travel; returns the new state's reading."""
+    def advance(self, action: Any) -> PlantReading:
+        """One control period: spindle s of spine k commanded to f(action[k, s]) * max_speed [rad/s] (action (N,
+        n_spindles) in [-1, 1]; f the env config's `action_curve`: a or a^3) after the spine's actuation delay,
+        driven at every timestep as far as its load allows, within its travel; returns the new state's reading."""
 
     def reading(self) -> PlantReading:
         """The current state's reading (after a reset)."""
@@ -162,6 +164,8 @@ class MujocoPlant:
         self.motor = design.layout.motor
         self.delay_s = delay
         self.phi = np.zeros((N, s))  # [rad] spindle angles; each model's drive works on its rows (views)
+        self.action = np.zeros((N, s))  # the last action taken [-] (zeros after a reset)
+        self._cubic = config.action_curve == "cubic"
         self.at_limit = np.zeros((N, s), bool)
         self._travel = (act.travel[:, 0], act.travel[:, 1])  # [rad]
         self.stalled = np.zeros((N, s), bool)
@@ -224,7 +228,10 @@ class MujocoPlant:
         ph.reset(forward=False)  # set_vertebra_poses below runs the forward pass
         phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies)
         self.phi[i] = phi
+        self.at_limit = self.at_limit.copy()  # not the array of the last step's reading
+        self.action = self.action.copy()
         self.at_limit[i] = self.stalled[i] = False
+        self.action[i] = 0.0
         ph.set_rest_lengths(rest)
         ph.set_vertebra_poses(R, p)
         self.motor_torque[i] = d.actuation.X * (ph.batch.T_drum[ph.index] @ spine.G)
@@ -233,36 +240,40 @@ class MujocoPlant:
         """The resets of the spines `idx` are complete (nothing to do here: each wrote its spine's MuJoCo data)."""
 
     # --- stepping ---
-    def advance(self, command: np.ndarray) -> PlantReading:
+    def advance(self, action: np.ndarray) -> PlantReading:
         """One control period of every spine (`Plant.advance`): spindle s of spine k is commanded to
-        command[k, s] * max_speed [rad/s] (command (N, n_spindles) in [-1, 1]), after the spine's actuation
-        delay; at every timestep the drive turns it at that speed as far as its load torque allows (`Drive`),
-        within its travel, and the hardware's rest lengths follow; MuJoCo advances every spine."""
-        w = command * self.motor.max_speed
-        later = switch = None
-        if self._delayed:
-            w, later, switch = self._delayed_commands(w)
-        if self._one:
-            self._period(0, w, later, switch)
-        elif self._pool is None:
+        f(action[k, s]) * max_speed [rad/s] (action (N, n_spindles) in [-1, 1]; f the action curve: a, or a^3),
+        after the spine's actuation delay; at every timestep the drive turns it at that speed as far as its load
+        torque allows (`Drive`), within its travel, and the hardware's rest lengths follow; MuJoCo advances every
+        spine."""
+        w, later, switch = self._speeds(action)
+        self._start_drives(w, later, switch)
+        if self._pool is None:
             for k in range(len(self.batches)):
-                self._period(k, w, later, switch)
+                self._advance_model(k)
         else:
-            for f in [self._pool.submit(self._period, k, w, later, switch) for k in range(len(self.batches))]:
+            for f in [self._pool.submit(self._advance_model, k) for k in range(len(self.batches))]:
                 f.result()
         phi, (lo, hi) = self.phi, self._travel
         self.at_limit = (phi == lo) | (phi == hi)
-        return self.reading()
+        self.action = action
+        return PlantReading(action, *self._state())
 
-    def _period(self, k: int, w: np.ndarray, later: np.ndarray | None, switch: np.ndarray | None) -> None:
-        """Model k's control period (on its thread): its drive started on its rows' commands, then its timesteps."""
-        r = self._rows[k]
-        drive = self.drives[k]
-        if self._one:
-            drive.start(w, later, switch)
-        else:
+    def _speeds(self, action: np.ndarray) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+        """The spindle speeds [rad/s] of `action` each spine follows this period: (at its start, from the switch on
+        (or None), the timestep of the switch (or None)), after the action curve and the spines' actuation
+        delays."""
+        w = (action * action * action if self._cubic else action) * self.motor.max_speed
+        return self._delayed_commands(w) if self._delayed else (w, None, None)
+
+    def _start_drives(self, w: np.ndarray, later: np.ndarray | None, switch: np.ndarray | None) -> None:
+        """Each model's drive begins the period on its rows' speeds [rad/s]."""
+        for drive, r in zip(self.drives, self._rows):
             drive.start(w[r], None if later is None else later[r], None if switch is None else switch[r])
-        self.batches[k].advance(self.n_substeps, drive)
+
+    def _advance_model(self, k: int) -> None:
+        """Model k's control period (on its thread): its timesteps, the drive at each."""
+        self.batches[k].advance(self.n_substeps, self.drives[k])
 
     def _delayed_commands(self, w: np.ndarray):
         """The commands [rad/s] the delayed spines follow this period: (at its start, from the switch on, the
@@ -277,8 +288,12 @@ class MujocoPlant:
 
     # --- readings ---
     def reading(self) -> PlantReading:
-        """The current state of every spine (`PlantReading`): views of MuJoCo's data for one model, gathered over
-        the models otherwise; the motor torques X sum_c G[c, s] T_c at each cable's spindle end."""
+        """The current state of every spine (`PlantReading`; `_state`)."""
+        return PlantReading(self.action, *self._state())
+
+    def _state(self) -> tuple:
+        """The reading's fields but the action: views of MuJoCo's data for one model, gathered over the models
+        otherwise; the motor torques X sum_c G[c, s] T_c at each cable's spindle end."""
         if self._one:
             b = self.batches[0]
             diverged, touch = b.diverged(), b.rods_touch()
@@ -293,6 +308,14 @@ class MujocoPlant:
             touch = np.concatenate([b.rods_touch() for b in bs])
         np.matmul(self._T_drum3, self.hardware.G, out=self._torque3)  # X sum_c T_c G[c, s]: the motors' loads
         self.motor_torque *= self._X
-        return PlantReading(
-            self._qpos, self._qvel, self._T, self.motor_torque, self.phi, self.at_limit, self.stalled, diverged, touch
+        return (
+            self._qpos,
+            self._qvel,
+            self._T,
+            self.motor_torque,
+            self.phi,
+            self.at_limit,
+            self.stalled,
+            diverged,
+            touch,
         )

@@ -43,7 +43,7 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from .core import SpineStep, check_actions
+from .core import SpineStep
 from .env_config import EnvConfig, load_env_config
 from .errors import ConfigError
 
@@ -195,10 +195,9 @@ class UltraSpineVectorEnv(VectorEnv):
 
     def step(self, actions: Any):
         N, core, xp = self.num_envs, self.core, self.xp
-        a = check_actions(actions, (N, self.n_spindles), xp)
         # NEXT_STEP: the envs that ended at the last step are reset within this one (their physics step discarded).
         pending = self._autoreset if self.autoreset_mode == AutoresetMode.NEXT_STEP else None
-        r = core.step(a, reset=pending)
+        r = core.step(actions, reset=pending)
         obs, info = r.obs, self._full_info(np.arange(N), r.info)
         ended = r.terminated | r.truncated
         ended_host = xp.to_numpy(ended)

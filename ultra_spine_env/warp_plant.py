@@ -95,6 +95,8 @@ class WarpPlant:
         self.phi = s.phi  # [rad] spindle angles (N, n_spindles), the drive's own
         self._lo, self._hi = xp.asarray(act.travel[:, 0]), xp.asarray(act.travel[:, 1])
         self._at_limit = xp.zeros((N, n_s), bool)
+        self.action = xp.zeros((N, n_s))  # the last action taken [-] (zeros after a reset)
+        self._cubic = config.action_curve == "cubic"
         # The actuation delay [timesteps] per world and the commands of the periods it reaches back.
         self._delayed = bool(self.delay_s) or bool(r.actuation_delay)
         self.delay = np.full(N, int(round(self.delay_s / h)))
@@ -151,7 +153,10 @@ class WarpPlant:
         s.K[ix] = xp.asarray(st["K"][rows])
         s.b[ix] = xp.asarray(st["b"][rows])
         s.stalled[ix] = 0
+        self._at_limit = self._at_limit.clone()  # not the tensor of the last step's reading
         self._at_limit[ix] = False
+        self.action = self.action.clone()
+        self.action[ix] = 0.0
         self.hardware.delay[ix] = xp.asarray(self.delay[rows] * self.h)
         scale = st["mass_scale"][rows]
         self.hardware.mass_scale[ix] = xp.asarray(scale)
@@ -168,11 +173,13 @@ class WarpPlant:
         s.stage()
 
     # --- stepping (device) ---
-    def advance(self, command: Any) -> PlantReading:
-        """One control period of every world (`plant.Plant.advance`): command (N, n_spindles) in [-1, 1] (a tensor
-        on the device) times the motor's max_speed [rad/s], after each world's actuation delay."""
+    def advance(self, action: Any) -> PlantReading:
+        """One control period of every world (`plant.Plant.advance`): action (N, n_spindles) in [-1, 1] (a tensor on
+        the device) through the action curve, times the motor's max_speed [rad/s], after each world's actuation
+        delay."""
         s = self.spines
-        w = command * self.motor.max_speed
+        self.action = action
+        w = (action * action * action if self._cubic else action) * self.motor.max_speed
         if self._delayed:
             hist = self._history
             hist[1:] = hist[:-1].clone()
@@ -196,7 +203,7 @@ class WarpPlant:
         s, xp = self.spines, self.xp
         f64 = xp.float64
         return PlantReading(
-            s.qpos.to(f64), s.qvel.to(f64), s.tension, s.torque, s.phi, self._at_limit, s.stalled != 0,
+            self.action, s.qpos.to(f64), s.qvel.to(f64), s.tension, s.torque, s.phi, self._at_limit, s.stalled != 0,
             self._diverged(), s.touch != 0,
         )  # fmt: skip
 
