@@ -213,3 +213,18 @@ def test_bench_warp_section_runs(torch):
     assert w["train"]["warp"]["train_steps_per_s"] > 0 and w["train"]["c_engine"]["train_steps_per_s"] > 0
     names = [r["figure"] for r in out["summary"]]
     assert "warp env_steps_per_s [cpu, N 2]" in names and "C engine env_steps_per_s [N 2]" in names
+
+
+def test_the_training_streams_of_both_backends_agree_through_the_wrapper_stack(torch):
+    """SB3VectorEnv, VecMonitor and VecNormalize over each backend, the same actions, across autoresets: the raw
+    observations within float32's reach, the same episode ends, the same normalisation (measured over 520 steps of
+    8 envs: raw observations within 7e-5, rewards within 2e-6, normalised observations within 3e-3)."""
+    from ultra_spine_agents.benchmarks.bench_warp import compare_streams
+
+    out = compare_streams(n_envs=4, steps=260)
+    assert out["episode_ends"] == 4 and out["episode_ends_that_differ"] == 0
+    assert out["max_diff_raw_obs"] < 1e-3 and out["max_diff_raw_reward"] < 1e-4
+    assert out["max_diff_obs"] < 3e-2 and out["max_diff_reward"] < 1e-4
+    assert out["max_diff_obs_rms_mean"] < 1e-5 and out["max_diff_obs_rms_var"] < 1e-5
+    a, b = out["ret_rms_var"]
+    assert abs(a - b) <= 1e-6 * abs(a)

@@ -47,11 +47,13 @@ def interleave(fns: dict[str, Callable[[], object]], seconds: float, min_rounds:
 
     A block returns how many units of work it did, or (units, {"cpu": s, "wall": s}) with time spent
     inside it that is not to be counted (an env reset between episodes, say).
-    Returns, per name: units and time on both clocks, and the rate per clock (units / s).
+    Returns, per name: units and time on both clocks, the rate per clock (units / s) and the best block's rate
+    per clock (`best_<clock>_rate`: the block least disturbed by whatever else ran; two copies of one commit
+    compare at 0.99-1.00 so, where a median of single runs swung 0.93-1.05 here).
     """
     rng = np.random.default_rng(0)
     names = list(fns)
-    out = {k: {"units": 0, "cpu": 0.0, "wall": 0.0} for k in names}
+    out = {k: {"units": 0, "cpu": 0.0, "wall": 0.0, "best_cpu_rate": 0.0, "best_wall_rate": 0.0} for k in names}
     start, rounds = time.perf_counter(), 0
     while rounds < min_rounds or time.perf_counter() - start < seconds:
         for k in rng.permutation(names):
@@ -63,8 +65,12 @@ def interleave(fns: dict[str, Callable[[], object]], seconds: float, min_rounds:
                 units, excluded = units
             r = out[k]
             r["units"] += units
-            r["cpu"] += c1 - c0 - excluded["cpu"]
-            r["wall"] += w1 - w0 - excluded["wall"]
+            cpu, wall = c1 - c0 - excluded["cpu"], w1 - w0 - excluded["wall"]
+            r["cpu"] += cpu
+            r["wall"] += wall
+            for clock, t in (("cpu", cpu), ("wall", wall)):
+                if t > 0:
+                    r[f"best_{clock}_rate"] = max(r[f"best_{clock}_rate"], units / t)
         rounds += 1
     for r in out.values():
         for clock in CLOCKS:

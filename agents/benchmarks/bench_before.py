@@ -80,6 +80,15 @@ def _vector_block(venv, actions: np.ndarray):
     return block
 
 
+def _figures(r: dict, clocks: tuple[str, ...]) -> dict:
+    """Both sides' rates per clock (all blocks, and the best block) and the ratios now / before: `ratio` of the best
+    blocks (the figure the docs quote), `ratio_all` of all blocks."""
+    out = {k: {f: v[f] for c in clocks for f in (f"{c}_rate", f"best_{c}_rate")} for k, v in r.items()}
+    out["ratio"] = {c: r["now"][f"best_{c}_rate"] / r["before"][f"best_{c}_rate"] for c in clocks}
+    out["ratio_all"] = {c: r["now"][f"{c}_rate"] / r["before"][f"{c}_rate"] for c in clocks}
+    return out
+
+
 def run(before: str | Path, seconds: float = 5.0, cpu: int | None = None, now: str | Path | None = None) -> dict:
     """Steps per second of one env and of the vector env (N = 32), this checkout (or `now`) and `before`, side by
     side."""
@@ -105,8 +114,7 @@ def run(before: str | Path, seconds: float = 5.0, cpu: int | None = None, now: s
         for e in envs.values():
             e.reset(seed=0)
         r = interleave({k: _env_block(e, single) for k, e in envs.items()}, seconds)
-    out["env"] = {k: {"cpu_rate": v["cpu_rate"], "wall_rate": v["wall_rate"]} for k, v in r.items()}
-    out["env"]["ratio"] = {c: r["now"][f"{c}_rate"] / r["before"][f"{c}_rate"] for c in ("cpu", "wall")}
+    out["env"] = _figures(r, ("cpu", "wall"))
     threads = min(usable_cpus(), VECTOR_N)
     venvs = {
         "now": UltraSpineVectorEnv(VECTOR_N, "bend", threads=threads, **KWARGS),
@@ -115,8 +123,7 @@ def run(before: str | Path, seconds: float = 5.0, cpu: int | None = None, now: s
     for v in venvs.values():
         v.reset(seed=0)
     r = interleave({k: _vector_block(v, batch) for k, v in venvs.items()}, seconds)
-    out["vector"] = {k: {"wall_rate": v["wall_rate"]} for k, v in r.items()}
-    out["vector"]["ratio"] = {"wall": r["now"]["wall_rate"] / r["before"]["wall_rate"]}
+    out["vector"] = _figures(r, ("wall",))
     out["vector"]["num_envs"], out["vector"]["threads"] = VECTOR_N, threads
     for v in venvs.values():
         v.close()

@@ -124,6 +124,55 @@ def bench_train(device: str, n_envs: int, n_steps: int = 32, batch_size: int | N
     return out
 
 
+def compare_streams(n_envs: int = 8, steps: int = 520, seed: int = 7, device: str = "cpu", config=TRAIN_CONFIG) -> dict:
+    """The two backends through the whole training wrapper stack, on the same actions: the training config's vector
+    env (`training.vec.make_vec_env`: SB3VectorEnv, VecMonitor, its action mode) under SB3's VecNormalize, once
+    on the C engine (vec_env native) and once on MuJoCo Warp (vec_env warp on `device`), seeded alike, stepped
+    `steps` times with the same random actions (episodes end at their 250 steps: the stream crosses autoresets).
+
+    Returns the largest differences of the raw observations, the raw rewards, the normalised observations and
+    rewards, the number of episode ends that differ, and of VecNormalize's running statistics at the end."""
+    import dataclasses
+
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from ..training.config import load_train_config
+    from ..training.vec import make_vec_env
+
+    cfg = dataclasses.replace(load_train_config(config), device=device)
+    gamma = cfg.hyperparams.get("gamma", 0.99)
+    norm = {k: VecNormalize(make_vec_env(cfg, n_envs, seed=seed, kind=k), gamma=gamma) for k in ("native", "warp")}
+    for v in norm.values():
+        v.reset()
+    worst = dict.fromkeys(("raw_obs", "raw_reward", "obs", "reward"), 0.0)
+    worst["raw_obs"] = float(np.abs(norm["native"].get_original_obs() - norm["warp"].get_original_obs()).max())
+    ends_differ = ends = 0
+    rng = np.random.default_rng(seed)
+    for _ in range(steps):
+        a = rng.uniform(-1, 1, (n_envs, 4)).astype(np.float32)
+        (o_c, r_c, d_c, _), (o_w, r_w, d_w, _) = (norm[k].step(a) for k in ("native", "warp"))
+        c, w = norm["native"], norm["warp"]
+        pairs = {
+            "raw_obs": (c.get_original_obs(), w.get_original_obs()),
+            "raw_reward": (c.get_original_reward(), w.get_original_reward()),
+            "obs": (o_c, o_w),
+            "reward": (r_c, r_w),
+        }
+        for k, (x, y) in pairs.items():
+            worst[k] = max(worst[k], float(np.abs(x - y).max()))
+        ends_differ += int((d_c != d_w).sum())
+        ends += int(d_c.sum())
+    c, w = norm["native"], norm["warp"]
+    out = {"n_envs": n_envs, "steps": steps, "episode_ends": ends, "episode_ends_that_differ": ends_differ}
+    out.update({f"max_diff_{k}": v for k, v in worst.items()})
+    out["max_diff_obs_rms_mean"] = float(np.abs(c.obs_rms.mean - w.obs_rms.mean).max())
+    out["max_diff_obs_rms_var"] = float(np.abs(c.obs_rms.var - w.obs_rms.var).max())
+    out["ret_rms_var"] = [float(c.ret_rms.var), float(w.ret_rms.var)]
+    for v in norm.values():
+        v.close()
+    return out
+
+
 def run(
     seconds: float = 2.0,
     device: str = "cpu",

@@ -194,12 +194,12 @@ def summary(results: dict) -> list[dict]:
     if "before" in results:
         b = results["before"]
         env, vec = b["env"], b["vector"]
-        row("one env [before]", env["before"]["cpu_rate"], env["before"]["wall_rate"])
-        row("one env [now]", env["now"]["cpu_rate"], env["now"]["wall_rate"])
+        row("one env [before, best block]", env["before"]["best_cpu_rate"], env["before"]["best_wall_rate"])
+        row("one env [now, best block]", env["now"]["best_cpu_rate"], env["now"]["best_wall_rate"])
         x = env["ratio"]
-        row("one env: now over before", x["cpu"], x["wall"], ">= 0.95", x["cpu"] >= 0.95)
+        row("one env: now over before (best blocks)", x["cpu"], x["wall"], ">= 1.0", x["cpu"] >= 1.0)
         row(
-            f"vector env [N {vec['num_envs']}]: now over before",
+            f"vector env [N {vec['num_envs']}]: now over before (best blocks)",
             None,
             vec["ratio"]["wall"],
             ">= 1.0",
