@@ -35,7 +35,7 @@ def test_open_loop_reaches_the_target_on_nominal_hardware(env_id):
 def test_open_loop_misses_on_the_prototype_even_on_nominal_hardware():
     # The prototype's routed cables share a spindle's turn among the gaps they span, so one set of
     # angles fitted to the rest lengths cannot place every gap (docs/paper.md, the layouts).
-    env = gym.make("UltraSpine/BendPrototype-v2")
+    env = gym.make("UltraSpine/BendPrototype-v3")
     results = [run_episode(env, make_baseline("ik_open_loop", env), seed=seed) for seed in (5, 6, 7)]
     assert not any(result.success for result in results)
     assert max(result.orientation_error for result in results) > 0.03
@@ -43,15 +43,15 @@ def test_open_loop_misses_on_the_prototype_even_on_nominal_hardware():
 
 def test_open_loop_misses_with_gear_ratio_error_and_feedback_corrects():
     kwargs = {"randomization": {"gear_ratio_error": 0.15}}
-    env = gym.make("UltraSpine/Bend-v2", **kwargs)
-    open_loop, _ = evaluate(make_baseline("ik_open_loop", env), "UltraSpine/Bend-v2", 8, env_kwargs=kwargs)
-    feedback, _ = evaluate(make_baseline("ik_feedback", env), "UltraSpine/Bend-v2", 8, env_kwargs=kwargs)
+    env = gym.make("UltraSpine/Bend-v3", **kwargs)
+    open_loop, _ = evaluate(make_baseline("ik_open_loop", env), "UltraSpine/Bend-v3", 8, env_kwargs=kwargs)
+    feedback, _ = evaluate(make_baseline("ik_feedback", env), "UltraSpine/Bend-v3", 8, env_kwargs=kwargs)
     assert open_loop["success_rate"] < 0.9
     assert feedback["orientation_error_rad"]["median"] < open_loop["orientation_error_rad"]["median"]
 
 
 def test_open_loop_target_angles_come_from_the_exact_ik_fit():
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     ctrl = IKOpenLoop.from_env(env)
     u = env.unwrapped
     target = np.array([0.1, -0.05, 0.0])
@@ -61,11 +61,11 @@ def test_open_loop_target_angles_come_from_the_exact_ik_fit():
 
 def test_unknown_controller():
     with pytest.raises(ValueError, match="unknown controller"):
-        make_baseline("pid", gym.make("UltraSpine/Bend-v2"))
+        make_baseline("pid", gym.make("UltraSpine/Bend-v3"))
 
 
 def test_feedback_jacobian_matches_finite_differences_of_forward_statics():
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     ctrl = IKFeedback.from_config(env.unwrapped.config, cutoff=0.0)
     target = np.array([0.08, -0.05, 0.0])
     P = ctrl.pinv_jacobian(target)
@@ -84,7 +84,7 @@ def test_baselines_invert_a_cubic_action_curve(name):
     spindles move as on the linear env, up to the float32 action's rounding (without the inversion a
     half-speed command would turn them at an eighth)."""
     kwargs = {"randomization": {"gear_ratio_error": 0.15}}
-    envs = [gym.make("UltraSpine/Bend-v2", action_curve=curve, **kwargs) for curve in ("linear", "cubic")]
+    envs = [gym.make("UltraSpine/Bend-v3", action_curve=curve, **kwargs) for curve in ("linear", "cubic")]
     controllers = [make_baseline(name, env) for env in envs]
     assert [c.action_curve for c in controllers] == ["linear", "cubic"]
     obs = [env.reset(seed=21)[0] for env in envs]

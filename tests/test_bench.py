@@ -13,7 +13,7 @@ from conftest import scaled_timeout
 import ultra_spine_env
 
 REPO = Path(__file__).resolve().parent.parent
-ENV_IDS = ("UltraSpine/Bend-v2", "UltraSpine/BendTwist-v2")
+ENV_IDS = ("UltraSpine/Bend-v3", "UltraSpine/BendTwist-v3")
 
 
 def _positive(x) -> bool:
@@ -26,7 +26,7 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
     cmd += ["--plot", str(tmp_path / "vec.png")]
     proc = subprocess.run(cmd, cwd=REPO, capture_output=True, text=True, timeout=scaled_timeout(300))
     assert proc.returncode == 0, proc.stderr
-    assert "| env_over_raw [Bend-v2] |" in proc.stdout  # the table
+    assert "| env_over_raw [Bend-v3] |" in proc.stdout  # the table
     res = json.loads(out.read_text())
     assert res["command"].startswith("ultra-spine bench --seconds 0.05")
     m = res["machine"]
@@ -69,7 +69,7 @@ def test_bench_runs_everything_with_tiny_budgets(tmp_path):
     assert sac["sbx_over_sb3_config_threads"] == rates["sbx_sac"] / rates["sac"]
     names = {r["figure"] for r in res["summary"]}
     assert "train sbx_over_sb3 [sac, update on all CPUs]" in names
-    for name in ("env_over_raw [Bend-v2]", "ik_solves_per_s [routed]", "native_over_capacity"):
+    for name in ("env_over_raw [Bend-v3]", "ik_solves_per_s [routed]", "native_over_capacity"):
         assert name in names
     assert all(r["met"] in (True, False) for r in res["summary"] if r["target"])
 
@@ -88,11 +88,11 @@ def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
 
     targets = {env_id: reset_target_ms(env_id) for env_id in ultra_spine_env.ENV_IDS}
     assert targets == {
-        "UltraSpine/Bend-v2": 5.0,
-        "UltraSpine/BendPrototype-v2": 5.0,
-        "UltraSpine/BendTwist-v2": 5.0,
-        "UltraSpine/Track-v2": None,
-        "UltraSpine/TrackTwist-v2": None,
+        "UltraSpine/Bend-v3": 5.0,
+        "UltraSpine/BendPrototype-v3": 5.0,
+        "UltraSpine/BendTwist-v3": 5.0,
+        "UltraSpine/Track-v3": None,
+        "UltraSpine/TrackTwist-v3": None,
     }
 
     def env_figures(reset_ms: float, target: float | None) -> dict:
@@ -107,9 +107,9 @@ def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
             "reset_target_ms": target,
         }
 
-    figures = {"UltraSpine/Bend-v2": env_figures(2.0, 5.0), "UltraSpine/Track-v2": env_figures(60.0, None)}
+    figures = {"UltraSpine/Bend-v3": env_figures(2.0, 5.0), "UltraSpine/Track-v3": env_figures(60.0, None)}
     rows = summary({"env": figures})
     by_name = {r["figure"]: r for r in rows}
-    assert by_name["reset_ms mean [Bend-v2, ik]"]["target"] == "<= 5" and by_name["reset_ms mean [Bend-v2, ik]"]["met"]
-    track = by_name["reset_ms mean [Track-v2, ik]"]
+    assert by_name["reset_ms mean [Bend-v3, ik]"]["target"] == "<= 5" and by_name["reset_ms mean [Bend-v3, ik]"]["met"]
+    track = by_name["reset_ms mean [Track-v3, ik]"]
     assert track["cpu"] == 60.0 and track["target"] is None and track["met"] is None

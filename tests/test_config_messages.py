@@ -75,5 +75,5 @@ def test_a_misspelt_env_id_in_a_config_file_suggests_the_registered_one(tmp_path
     ((_, body),) = read_train_config_data("ppo_bend").items()
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump({"UltraSpine/Bnd-v2": body}))
-    with pytest.raises(ConfigError, match=r"did you mean 'UltraSpine/Bend-v2'\?"):
+    with pytest.raises(ConfigError, match=r"did you mean 'UltraSpine/Bend-v3'\?"):
         load_train_config(path)

@@ -9,7 +9,7 @@ from ultra_spine_agents.cli.main import main  # noqa: E402
 from ultra_spine_agents.evaluation.datasets import dataset_id, write_dataset  # noqa: E402
 from ultra_spine_agents.evaluation.paired import ControllerSpec  # noqa: E402
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 KWARGS = {"randomization": {"gear_ratio_error": 0.15}, "max_episode_steps": 12}
 
 
@@ -21,7 +21,7 @@ def datasets_path(tmp_path, monkeypatch):
 
 def test_dataset_ids():
     assert dataset_id(ENV, "ik_feedback") == "ultra-spine/bend-v2-ik_feedback-v0"
-    assert dataset_id("UltraSpine/BendTwist-v2", "ppo_bend s0", 3) == "ultra-spine/bend_twist-v2-ppo_bend_s0-v3"
+    assert dataset_id("UltraSpine/BendTwist-v3", "ppo_bend s0", 3) == "ultra-spine/bend_twist-v2-ppo_bend_s0-v3"
     with pytest.raises(ValueError, match="Name-vN"):
         dataset_id("Bend", "ik_feedback")
 

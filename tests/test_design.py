@@ -45,7 +45,7 @@ from ultra_spine_env.config import load_spine_config, resolve_config
 from ultra_spine_env.env_config import load_env_config
 from ultra_spine_env.errors import ConfigError
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 
 
 # --- springs ---

@@ -60,7 +60,7 @@ def test_a_changed_physics_constant_moves_the_digest(digests, tmp_path):
     spine["damping"] *= 1.01
     path = tmp_path / "paper_damping.yaml"
     path.write_text(yaml.safe_dump(spine))
-    env_id = "UltraSpine/Bend-v2"
+    env_id = "UltraSpine/Bend-v3"
     lines = differences(digests[env_id], env_digest(env_id, spine=str(path)))
     moved = {line.split(":")[0] for line in lines}
     assert {"obs/vertebra_4", "reward", "info/tip_position_error", "info/max_tension"} <= moved
@@ -68,7 +68,7 @@ def test_a_changed_physics_constant_moves_the_digest(digests, tmp_path):
 
 def test_a_changed_reward_weight_moves_the_digest(digests):
     """Bend's position weight from 10 to 12: the reward and its term move, the physics does not."""
-    env_id = "UltraSpine/Bend-v2"
+    env_id = "UltraSpine/Bend-v3"
     reward = {**load_env_config("bend").reward, "position": 12.0}
     moved = {line.split(":")[0] for line in differences(digests[env_id], env_digest(env_id, reward=reward))}
     assert moved == {"reward", "info/reward_position"}

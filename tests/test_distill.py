@@ -61,7 +61,7 @@ def test_discounted_returns_end_at_episode_ends_and_bootstrap_the_rest():
 
 
 def test_oracle_feedback_drives_to_the_oracle_angles_of_the_drawn_hardware():
-    env = gym.make("UltraSpine/Bend-v2", **KWARGS)
+    env = gym.make("UltraSpine/Bend-v3", **KWARGS)
     ctrl = make_privileged("oracle_feedback", env)
     obs, _ = env.reset(seed=990003)
     best = np.array(episode_oracle(env).phi)
@@ -83,7 +83,7 @@ def test_oracle_feedback_drives_to_the_oracle_angles_of_the_drawn_hardware():
 
 
 def test_oracle_feedback_takes_the_targets_linearisation_where_the_oracle_angles_have_no_equilibrium(monkeypatch):
-    env = gym.make("UltraSpine/Bend-v2", **KWARGS)
+    env = gym.make("UltraSpine/Bend-v3", **KWARGS)
     ctrl = make_privileged("oracle_feedback", env)
     obs, _ = env.reset(seed=990003)
     target = obs[env.unwrapped.observation_structure["target"]]
@@ -114,8 +114,8 @@ def test_distill_config_errors_name_the_key():
     body = {"policy": "MlpPolicy", "n_timesteps": 1000, "n_envs": 1, "normalize": True}
     body["distill"] = {"teacher": "ik_feedback", "n_timesteps": 100}
     with pytest.raises(ConfigError, match="key 'distill'.*algo 'ppo'"):
-        train_config_from_data({"UltraSpine/Bend-v2": {**body, "algo": "sac"}})
-    assert train_config_from_data({"UltraSpine/Bend-v2": {**body, "algo": "ppo"}}).distill.teacher == "ik_feedback"
+        train_config_from_data({"UltraSpine/Bend-v3": {**body, "algo": "sac"}})
+    assert train_config_from_data({"UltraSpine/Bend-v3": {**body, "algo": "ppo"}}).distill.teacher == "ik_feedback"
 
 
 def _imitation_error(model, venv, teacher, steps: int = 40) -> float:
@@ -205,7 +205,7 @@ def test_the_privileged_expert_is_evaluated_paired_like_a_baseline():
     from ultra_spine_agents.evaluation.paired import ControllerSpec, PrivilegedSpec, evaluate_many
 
     specs = [PrivilegedSpec("privileged", "oracle_feedback"), ControllerSpec("baseline", "ik_open_loop")]
-    out = evaluate_many(specs, "UltraSpine/Bend-v2", 2, 990000, KWARGS)
+    out = evaluate_many(specs, "UltraSpine/Bend-v3", 2, 990000, KWARGS)
     (expert, expert_eps), (_, open_eps) = out["oracle_feedback"], out["ik_open_loop"]
     assert [r.seed for r in expert_eps] == [r.seed for r in open_eps] == [990000, 990001]
     assert expert["success_rate"] == 1.0  # both targets reachable on their hardware, and reached

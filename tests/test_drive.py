@@ -13,7 +13,7 @@ from ultra_spine_env.config import CONFIG_DIR
 from ultra_spine_env.design import SpineDesign
 from ultra_spine_env.motor import Drive
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 
 
 @pytest.fixture

@@ -104,7 +104,7 @@ def test_targets_are_sampled_in_the_documented_workspace(env_id):
 
 
 def test_twist_spindle_twists_about_the_axis():
-    env = gym.make("UltraSpine/BendTwist-v2")
+    env = gym.make("UltraSpine/BendTwist-v3")
     env.reset(seed=0, options={"target": (0, 0, 0)})
     for _ in range(50):
         env.step(np.array([0, 0, 1, 0], np.float32))
@@ -116,7 +116,7 @@ def test_twist_spindle_twists_about_the_axis():
 
 @pytest.mark.parametrize("spindle, direction", [(0, (1, 0)), (1, (-1, 0)), (2, (0, -1)), (3, (0, 1))])
 def test_column_spindle_bends_toward_its_column(spindle, direction):
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     env.reset(seed=0, options={"target": (0, 0)})
     a = np.zeros(4, np.float32)
     a[spindle] = 1.0
@@ -129,7 +129,7 @@ def test_column_spindle_bends_toward_its_column(spindle, direction):
 
 
 def test_rgb_render():
-    env = gym.make("UltraSpine/Bend-v2", render_mode="rgb_array")
+    env = gym.make("UltraSpine/Bend-v3", render_mode="rgb_array")
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 1
@@ -152,7 +152,7 @@ def test_overload_terminates(tmp_path):
     data["tension_limit"] = 60.0  # below the upright saddle tensions of the routed spine
     spine = tmp_path / "weak.yaml"
     spine.write_text(yaml.safe_dump(data))
-    env = gym.make("UltraSpine/Bend-v2", spine=str(spine))
+    env = gym.make("UltraSpine/Bend-v3", spine=str(spine))
     env.reset(seed=0)
     _, _, terminated, _, info = env.step(np.zeros(4, np.float32))
     assert terminated and info["overload"] and info["max_tension"] > 60.0
@@ -196,13 +196,13 @@ def test_env_overrides_are_validated():
     from ultra_spine_env.errors import ConfigError
 
     with pytest.raises(ConfigError, match="gear_ratio_error"):
-        gym.make("UltraSpine/Bend-v2", randomization={"gear_ratio_error": -0.1})
+        gym.make("UltraSpine/Bend-v3", randomization={"gear_ratio_error": -0.1})
     with pytest.raises(ConfigError, match="unknown key"):
-        gym.make("UltraSpine/Bend-v2", rewardz={})
+        gym.make("UltraSpine/Bend-v3", rewardz={})
 
 
 def test_gear_ratio_error_changes_the_hardware_only():
-    env = gym.make("UltraSpine/Bend-v2", randomization={"gear_ratio_error": 0.1}).unwrapped
+    env = gym.make("UltraSpine/Bend-v3", randomization={"gear_ratio_error": 0.1}).unwrapped
     env.reset(seed=0)
     G_hw = env.hardware.G
     assert not np.allclose(G_hw, env.actuation.G)
@@ -212,7 +212,7 @@ def test_gear_ratio_error_changes_the_hardware_only():
 
 
 def test_scaled_tip_errors_are_the_errors_in_threshold_units_through_tanh():
-    env = gym.make("UltraSpine/Bend-v2", observe_scaled_errors=True)
+    env = gym.make("UltraSpine/Bend-v3", observe_scaled_errors=True)
     s = env.unwrapped.observation_structure
     obs, _ = env.reset(seed=4)
     for _ in range(3):
@@ -222,14 +222,14 @@ def test_scaled_tip_errors_are_the_errors_in_threshold_units_through_tanh():
     expected = np.tanh(np.concatenate([rot / cfg.success_orientation, pos / cfg.success_position]))
     np.testing.assert_allclose(obs[s["tip_error_scaled"]], expected, rtol=1e-6, atol=1e-7)  # float32
     assert env.observation_space.shape == (
-        gym.make("UltraSpine/Bend-v2", observe_scaled_errors=False).observation_space.shape[0] + 6,
+        gym.make("UltraSpine/Bend-v3", observe_scaled_errors=False).observation_space.shape[0] + 6,
     )
 
 
 def test_precision_term_known_answer():
-    env = gym.make("UltraSpine/Bend-v2", reward={"precision": 2.0})
+    env = gym.make("UltraSpine/Bend-v3", reward={"precision": 2.0})
     vec = gym.make_vec(
-        "UltraSpine/Bend-v2", num_envs=1, vectorization_mode="vector_entry_point", reward={"precision": 2.0}
+        "UltraSpine/Bend-v3", num_envs=1, vectorization_mode="vector_entry_point", reward={"precision": 2.0}
     )
     env.reset(seed=5)
     vec.reset(seed=5)
@@ -246,8 +246,8 @@ def test_precision_worst_term_pays_for_the_worse_error_in_threshold_units():
     from ultra_spine_agents.controllers.baselines import make_baseline
 
     kw = {"reward": {"precision_worst": 2.0}, "randomization": {"gear_ratio_error": 0.15}}
-    env = gym.make("UltraSpine/Bend-v2", **kw)
-    vec = gym.make_vec("UltraSpine/Bend-v2", num_envs=1, vectorization_mode="vector_entry_point", **kw)
+    env = gym.make("UltraSpine/Bend-v3", **kw)
+    vec = gym.make_vec("UltraSpine/Bend-v3", num_envs=1, vectorization_mode="vector_entry_point", **kw)
     drive = make_baseline("ik_open_loop", env)
     obs, _ = env.reset(seed=0)
     vec.reset(seed=0)
@@ -265,7 +265,7 @@ def test_precision_worst_term_pays_for_the_worse_error_in_threshold_units():
 
 
 def test_spindle_correction_is_the_least_squares_correction_of_the_tip_error():
-    env = gym.make("UltraSpine/Bend-v2", observe_spindle_correction=True, randomization={"gear_ratio_error": 0.15})
+    env = gym.make("UltraSpine/Bend-v3", observe_spindle_correction=True, randomization={"gear_ratio_error": 0.15})
     obs, _ = env.reset(seed=3)
     for _ in range(20):
         obs, *_ = env.step(np.array([0.5, -0.3, 0.2, 0.1], np.float32))
@@ -277,17 +277,17 @@ def test_spindle_correction_is_the_least_squares_correction_of_the_tip_error():
     e = np.concatenate([obs[s["tip_rotation_error"]], 4.0 * obs[s["tip_position_error"]]]).astype(float)
     expected = np.linalg.lstsq(J, e, rcond=None)[0]
     np.testing.assert_allclose(obs[s["spindle_correction"]], expected, rtol=1e-5, atol=1e-6)  # float32
-    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v2").observation_space.shape[0] + 4
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v3").observation_space.shape[0] + 4
 
 
 def test_spindle_correction_is_refused_for_tracking_with_the_key_named():
     with pytest.raises(ConfigError, match="observe_spindle_correction"):
-        gym.make("UltraSpine/Track-v2", observe_spindle_correction=True)
+        gym.make("UltraSpine/Track-v3", observe_spindle_correction=True)
 
 
 def test_correction_integral_sums_the_spindle_correction_over_the_gated_steps():
     env = gym.make(
-        "UltraSpine/Bend-v2",
+        "UltraSpine/Bend-v3",
         observe_spindle_correction=True,
         observe_correction_integral=True,
         randomization={"gear_ratio_error": 0.15},
@@ -311,17 +311,17 @@ def test_correction_integral_sums_the_spindle_correction_over_the_gated_steps():
     assert np.abs(expected).max() > 0.01  # the gear ratios leave a correction that keeps growing [rad s]
     obs, _ = env.reset(seed=6)
     np.testing.assert_array_equal(obs[s["correction_integral"]], 0.0)  # a new episode starts from zero
-    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v2").observation_space.shape[0] + 8
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v3").observation_space.shape[0] + 8
     with pytest.raises(ConfigError, match="observe_correction_integral"):
-        gym.make("UltraSpine/Track-v2", observe_correction_integral=True)
+        gym.make("UltraSpine/Track-v3", observe_correction_integral=True)
 
 
 def test_gear_ratio_error_entry_is_the_episodes_drawn_drum_ratios():
-    env = gym.make("UltraSpine/Bend-v2", observe_gear_ratio_error=True, randomization={"gear_ratio_error": 0.15})
+    env = gym.make("UltraSpine/Bend-v3", observe_gear_ratio_error=True, randomization={"gear_ratio_error": 0.15})
     u = env.unwrapped
     s = u.observation_structure
     G = u.design.actuation.G
-    assert s.size == gym.make("UltraSpine/Bend-v2").observation_space.shape[0] + np.count_nonzero(G) == 75 + 16
+    assert s.size == gym.make("UltraSpine/Bend-v3").observation_space.shape[0] + np.count_nonzero(G) == 75 + 16
     seen = []
     for seed in (4, 5):
         obs, _ = env.reset(seed=seed)
@@ -334,12 +334,12 @@ def test_gear_ratio_error_entry_is_the_episodes_drawn_drum_ratios():
             np.testing.assert_array_equal(obs[s["gear_ratio_error"]], expected.astype(np.float32))
         seen.append(expected)
     assert not np.allclose(seen[0], seen[1])  # a reset draws new hardware
-    obs, _ = gym.make("UltraSpine/Bend-v2", observe_gear_ratio_error=True).reset(seed=4)
+    obs, _ = gym.make("UltraSpine/Bend-v3", observe_gear_ratio_error=True).reset(seed=4)
     np.testing.assert_array_equal(obs[s["gear_ratio_error"]], 0.0)  # no error drawn: nominal ratios
 
 
 def test_last_action_entry_and_action_rate_term_known_answer():
-    env = gym.make("UltraSpine/Bend-v2", observe_last_action=True, reward={"action_rate": 0.5})
+    env = gym.make("UltraSpine/Bend-v3", observe_last_action=True, reward={"action_rate": 0.5})
     s = env.unwrapped.observation_structure
     obs, info = env.reset(seed=6)
     np.testing.assert_array_equal(obs[s["last_action"]], 0.0)
@@ -357,19 +357,19 @@ def test_last_action_entry_and_action_rate_term_known_answer():
     np.testing.assert_array_equal(obs[s["last_action"]], 0.0)
     _, _, _, _, info = env.step(np.full(4, 0.5, np.float32))
     assert info["reward_action_rate"] == pytest.approx(-0.5 * 0.25, rel=1e-12)
-    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v2").observation_space.shape[0] + 4
+    assert env.observation_space.shape[0] == gym.make("UltraSpine/Bend-v3").observation_space.shape[0] + 4
 
 
 def test_is_tracking_id_follows_the_env_config():
     assert [ultra_spine_env.is_tracking_id(i) for i in IDS] == ["Track" in i for i in IDS]
     # gym.make's overrides count: a set-point id made to follow a reference is a tracking env, and back
-    assert ultra_spine_env.is_tracking_id("UltraSpine/Bend-v2", {"task": "track"})
-    assert not ultra_spine_env.is_tracking_id("UltraSpine/Track-v2", {"task": "bend"})
+    assert ultra_spine_env.is_tracking_id("UltraSpine/Bend-v3", {"task": "track"})
+    assert not ultra_spine_env.is_tracking_id("UltraSpine/Track-v3", {"task": "bend"})
 
 
 def test_cubic_action_curve_turns_a_spindle_at_the_cube_of_the_action():
-    cubic = gym.make("UltraSpine/Bend-v2", action_curve="cubic")
-    linear = gym.make("UltraSpine/Bend-v2")
+    cubic = gym.make("UltraSpine/Bend-v3", action_curve="cubic")
+    linear = gym.make("UltraSpine/Bend-v3")
     cubic.reset(seed=8)
     linear.reset(seed=8)
     for a in ([0.5, -0.5, 1.0, 0.0], [-1.0, 0.25, 0.5, 0.75]):
@@ -378,7 +378,7 @@ def test_cubic_action_curve_turns_a_spindle_at_the_cube_of_the_action():
         _, _, _, _, info_l = linear.step(a.astype(float) ** 3)  # 0.5 -> 0.125 of max_speed: exact in binary
         np.testing.assert_array_equal(info_c["spindle_angles"], info_l["spindle_angles"])
     with pytest.raises(ConfigError, match="action_curve"):
-        gym.make("UltraSpine/Bend-v2", action_curve="square")
+        gym.make("UltraSpine/Bend-v3", action_curve="square")
 
 
 def test_the_task_owns_the_episodes_length_in_both_faces():
@@ -386,7 +386,7 @@ def test_the_task_owns_the_episodes_length_in_both_faces():
     wrapper) and the vector env at the same step; gym.make's max_episode_steps can only shorten it."""
     from ultra_spine_env.vector import UltraSpineVectorEnv
 
-    env = gym.make("UltraSpine/Bend-v2", episode_duration=0.2)  # 10 control periods
+    env = gym.make("UltraSpine/Bend-v3", episode_duration=0.2)  # 10 control periods
     venv = UltraSpineVectorEnv(2, "bend", episode_duration=0.2)
     env.reset(seed=0)
     venv.reset(seed=0)
@@ -396,8 +396,8 @@ def test_the_task_owns_the_episodes_length_in_both_faces():
         _, _, vterminated, vtruncated, _ = venv.step(np.zeros((2, 4), np.float32))
         assert truncated == (k == 9) and not terminated
         assert vtruncated.tolist() == [k == 9] * 2 and not vterminated.any()
-    short = gym.make("UltraSpine/Bend-v2", max_episode_steps=3)
+    short = gym.make("UltraSpine/Bend-v3", max_episode_steps=3)
     short.reset(seed=0)
     assert [short.step(a)[3] for _ in range(3)] == [False, False, True]
     with pytest.raises(ConfigError, match="track.duration is now episode_duration"):
-        gym.make("UltraSpine/Track-v2", track={"duration": 4.0})
+        gym.make("UltraSpine/Track-v3", track={"duration": 4.0})

@@ -57,13 +57,13 @@ def test_the_vector_envs_options_are_all_documented():
     keywords = {p for p in inspect.signature(UltraSpineVectorEnv.__init__).parameters if p not in ("self", "config")}
     keywords.discard("overrides")  # the env config's keys: the table's last row
     assert keywords <= options, keywords - options
-    envs = gym.make_vec("UltraSpine/Bend-v2", num_envs=2, vectorization_mode="vector_entry_point", threads=1)
+    envs = gym.make_vec("UltraSpine/Bend-v3", num_envs=2, vectorization_mode="vector_entry_point", threads=1)
     assert envs.metadata["render_fps"] == 50 and "render_fps" in section
     envs.close()
 
 
 def test_the_observation_structure_prints_its_entries_with_their_slices():
-    env = gym.make("UltraSpine/Bend-v2", observe_last_action=True)
+    env = gym.make("UltraSpine/Bend-v3", observe_last_action=True)
     s = env.unwrapped.observation_structure
     text = repr(s)
     env.close()
@@ -79,7 +79,7 @@ def test_the_readme_links_the_environments_doc_and_its_kwargs_are_the_tables():
     assert "docs/environments.md" in readme
     assert 'randomization={"gear_ratio_error": 0.15}' in readme  # the snippet passes the tables' protocol
     assert 'randomization={"gear_ratio_error": 0.15}' in DOC and np.isclose(
-        gym.make("UltraSpine/Bend-v2").unwrapped.config.randomization.gear_ratio_error, 0.0
+        gym.make("UltraSpine/Bend-v3").unwrapped.config.randomization.gear_ratio_error, 0.0
     )  # the id's own default, which the doc says differs from the tables'
 
 

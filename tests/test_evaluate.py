@@ -22,7 +22,7 @@ from ultra_spine_agents.controllers.policy import load_policy, policy_label
 from ultra_spine_agents.evaluation.episodes import EpisodeResult, summarize
 from ultra_spine_agents.evaluation.paired import ControllerSpec, evaluate, evaluate_many
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 EPISODES = 2
 SUMMARY_KEYS = {
     "episodes",
@@ -211,7 +211,7 @@ def test_a_policy_trained_on_an_extra_observation_entry_is_evaluated_on_it(tmp_p
         folder = tmp_path / name
         folder.mkdir()
         (folder / "model.zip").write_bytes(b"")
-        (folder / "config.yml").write_text(yaml.safe_dump({"UltraSpine/Bend-v2": {"env_kwargs": kwargs}}))
+        (folder / "config.yml").write_text(yaml.safe_dump({"UltraSpine/Bend-v3": {"env_kwargs": kwargs}}))
         return str(folder / "model.zip")
 
     flagged = policy_folder("a", {"observe_spindle_correction": True, "randomization": {"gear_ratio_error": 0.15}})

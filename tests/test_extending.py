@@ -24,8 +24,8 @@ def spindle_travel_term():
 
 def test_a_reward_term_is_one_function_and_one_config_key(spindle_travel_term):
     weights = {"orientation": 1.0, "spindle_travel": 0.1}
-    env = gym.make("UltraSpine/Bend-v2", reward=weights)
-    vec = gym.make_vec("UltraSpine/Bend-v2", num_envs=2, vectorization_mode="vector_entry_point", reward=weights)
+    env = gym.make("UltraSpine/Bend-v3", reward=weights)
+    vec = gym.make_vec("UltraSpine/Bend-v3", num_envs=2, vectorization_mode="vector_entry_point", reward=weights)
     env.reset(seed=3)
     vec.reset(seed=3)
     action = np.array([0.5, -0.5, 1.0, 0.0], np.float32)
@@ -45,7 +45,7 @@ def test_an_unknown_reward_term_names_itself():
     from ultra_spine_env.errors import ConfigError
 
     with pytest.raises(ConfigError, match="reward.spindle_travel"):
-        gym.make("UltraSpine/Bend-v2", reward={"spindle_travel": 1.0})
+        gym.make("UltraSpine/Bend-v3", reward={"spindle_travel": 1.0})
 
 
 def test_a_spindle_layout_is_one_yaml_file(tmp_path):
@@ -64,7 +64,7 @@ def test_a_spindle_layout_is_one_yaml_file(tmp_path):
     }
     path = tmp_path / "three_columns.yaml"
     path.write_text(yaml.safe_dump(layout))
-    env = gym.make("UltraSpine/Bend-v2", layout=str(path))
+    env = gym.make("UltraSpine/Bend-v3", layout=str(path))
     assert env.action_space.shape == (3,)
     structure = env.unwrapped.observation_structure
     assert structure.sizes()["spindle_angles"] == 3

@@ -17,13 +17,13 @@ def _rows(obs: np.ndarray, structure) -> np.ndarray:
 
 
 def test_off_by_default():
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     assert "history" not in env.unwrapped.observation_structure
     env.close()
 
 
 def test_rows_hold_the_past_observations_and_actions_newest_first():
-    env = gym.make("UltraSpine/Bend-v2", **KWARGS)
+    env = gym.make("UltraSpine/Bend-v3", **KWARGS)
     s = env.unwrapped.observation_structure
     scales = env.unwrapped.task.error_scales
     assert s.sizes()["history"] == K * 20
@@ -57,7 +57,7 @@ def test_rows_hold_the_past_observations_and_actions_newest_first():
 def test_the_vector_env_has_the_single_envs_history_and_resets_only_its_reset_rows():
     n, seed = 2, 11
     venv = UltraSpineVectorEnv(n, "bend", **KWARGS)
-    envs = [gym.make("UltraSpine/Bend-v2", **KWARGS) for _ in range(n)]
+    envs = [gym.make("UltraSpine/Bend-v3", **KWARGS) for _ in range(n)]
     vobs, _ = venv.reset(seed=seed)
     singles = [e.reset(seed=seed + i)[0] for i, e in enumerate(envs)]
     rng = np.random.default_rng(1)
@@ -84,4 +84,4 @@ def test_the_vector_env_has_the_single_envs_history_and_resets_only_its_reset_ro
 @pytest.mark.parametrize("value", [-1, 51, 2.5, True])
 def test_bad_lengths_are_refused_naming_the_key(value):
     with pytest.raises(ConfigError, match="observe_history"):
-        gym.make("UltraSpine/Bend-v2", observe_history=value)
+        gym.make("UltraSpine/Bend-v3", observe_history=value)

@@ -12,7 +12,7 @@ from conftest import scaled_timeout
 
 import ultra_spine_env  # noqa: F401
 
-BEND = "UltraSpine/Bend-v2"
+BEND = "UltraSpine/Bend-v3"
 ACTION = [1.0, 0.0, -1.0, 0.0]
 
 
@@ -68,7 +68,7 @@ def test_the_vector_env_casts_integer_actions_too():
         (BEND, (0.3, 0.0), r"\|theta_x\|, \|theta_y\| must be <= 0.15 rad per gap .*workspace.theta_max"),
         (BEND, (0.5, 0.0), r"must be <= 0.15"),  # not InfeasibleStatics: the bound is named first
         (BEND, (0.05, 0.0, 0.02), r"psi must be 0, a bend task has no twist"),
-        ("UltraSpine/BendTwist-v2", (0.0, 0.0, 0.2), r"\|psi\| must be <= 0.05 rad per gap"),
+        ("UltraSpine/BendTwist-v3", (0.0, 0.0, 0.2), r"\|psi\| must be <= 0.05 rad per gap"),
     ],
 )
 def test_a_target_outside_the_workspace_is_refused_naming_the_bound(env_id, target, words):

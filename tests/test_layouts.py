@@ -81,7 +81,7 @@ def test_the_layouts_table_has_a_column_per_layout(designs):
 
 
 def test_the_prototype_env_steps_in_its_workspace():
-    env = gym.make("UltraSpine/BendPrototype-v2")
+    env = gym.make("UltraSpine/BendPrototype-v3")
     obs, info = env.reset(seed=3)
     assert np.abs(info["target"][:2]).max() <= 0.06
     for _ in range(20):
@@ -91,7 +91,7 @@ def test_the_prototype_env_steps_in_its_workspace():
 
 
 def test_a_target_out_of_the_layouts_reach_names_the_layout():
-    env = gym.make("UltraSpine/Bend-v2", layout="prototype")
+    env = gym.make("UltraSpine/Bend-v3", layout="prototype")
     with pytest.raises(ForwardStaticsError, match="out of layout 'prototype'"):
         env.reset(seed=0, options={"target": (-0.12, 0.0)})
 
@@ -100,7 +100,7 @@ def test_the_friction_sweep_at_zero_is_the_frictionless_env():
     from ultra_spine_agents.evaluation.paired import ControllerSpec, evaluate_many
 
     sweep = friction_sweep((0.0, 0.2), episodes=1, seed=7)
-    plain = evaluate_many([ControllerSpec("baseline", "ik_open_loop")], "UltraSpine/Bend-v2", 1, 7)
+    plain = evaluate_many([ControllerSpec("baseline", "ik_open_loop")], "UltraSpine/Bend-v3", 1, 7)
     ((summary, _),) = plain.values()
     assert sweep["rows"][0]["ik_open_loop"]["orientation_error_rad"] == summary["orientation_error_rad"]
     assert sweep["rows"][1]["ik_open_loop"]["orientation_error_rad"] != summary["orientation_error_rad"]

@@ -46,7 +46,7 @@ def test_no_command_winds_past_what_the_motor_holds(tmp_path):
     layout["motor"]["max_torque"] = 1.2
     path = tmp_path / "weak.yaml"
     path.write_text(yaml.safe_dump(layout))
-    env = gym.make("UltraSpine/Bend-v2", layout=str(path))
+    env = gym.make("UltraSpine/Bend-v3", layout=str(path))
     env.reset(seed=0)
     wind = np.array([1.0, 0.0, 0.0, 0.0], np.float32)
     stalled_at, phi_then = None, None

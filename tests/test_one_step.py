@@ -16,8 +16,12 @@ RANDOM = {
         "stiffness_spread": 0.1,
         "mass_spread": 0.1,
         "damping_spread": 0.2,
-        "observation_noise": 0.001,
-    }
+    },
+    "sensors": {  # every part of the sensor model at work: noise, latency, rates, the velocity estimator
+        "pose": {"position_std": 0.001, "orientation_std": 0.002, "latency": 0.01, "rate": 100.0},
+        "velocity": {"estimator": "poses", "cutoff": 10.0},
+        "spindles": {"std": 0.001, "latency": 0.02, "rate": 25.0},
+    },
 }
 EPISODE = 30  # steps: short episodes, so that a run crosses several autoresets
 STEPS = 100
@@ -31,9 +35,9 @@ EVERY_ENTRY = {
 }
 SET_POINT_ENTRIES = {**EVERY_ENTRY, "observe_spindle_correction": True, "observe_correction_integral": True}
 CASES = [(env_id, {}) for env_id in ultra_spine_env.ENV_IDS] + [
-    ("UltraSpine/Bend-v2", SET_POINT_ENTRIES),
-    ("UltraSpine/Track-v2", EVERY_ENTRY),
-    ("UltraSpine/BendTwist-v2", {**SET_POINT_ENTRIES, "action_curve": "cubic", "start": "ik"}),
+    ("UltraSpine/Bend-v3", SET_POINT_ENTRIES),
+    ("UltraSpine/Track-v3", EVERY_ENTRY),
+    ("UltraSpine/BendTwist-v3", {**SET_POINT_ENTRIES, "action_curve": "cubic", "start": "ik"}),
 ]
 
 
@@ -132,7 +136,7 @@ def test_single_env_vector_env_of_one_and_env_i_of_eight_step_alike(env_id, extr
 def test_every_step_reports_every_info_key():
     """One set of info keys whatever happens: at a reset, a step, a diverged step (the single env used to drop
     `family_*_error`, `spindle_angles` and `target` on divergence)."""
-    env = gym.make("UltraSpine/Bend-v2", reward={"precision": 1.0})
+    env = gym.make("UltraSpine/Bend-v3", reward={"precision": 1.0})
     expected = {k.name for k in INFO_KEYS} | {f"reward_{t}" for t in env.unwrapped.task.term_names}
     _, info = env.reset(seed=0)
     assert set(info) == expected

@@ -11,7 +11,7 @@ from ultra_spine_agents.controllers.baselines import make_baseline
 from ultra_spine_agents.evaluation.episodes import run_episode, summarize
 from ultra_spine_env.config import resolve_config
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 
 
 def _recount(env: gym.Env, name: str, seed: int) -> tuple[float, float]:

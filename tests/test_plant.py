@@ -60,7 +60,7 @@ def test_both_plants_implement_the_protocol_and_read_alike():
 def test_the_c_engines_plant_is_the_one_the_envs_step():
     import gymnasium as gym
 
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     assert isinstance(env.unwrapped.plant, MujocoPlant) and isinstance(env.unwrapped.plant, Plant)
 
 

@@ -58,9 +58,9 @@ def test_given_kwargs_are_laid_over_the_policys_and_may_restate_them():
 
 def test_a_contradicting_env_id_is_refused_naming_both():
     with pytest.raises(ValueError) as err:
-        env_for_policies([_spec("bend")], "UltraSpine/BendTwist-v2")
+        env_for_policies([_spec("bend")], "UltraSpine/BendTwist-v3")
     message = str(err.value)
-    assert "UltraSpine/BendTwist-v2" in message and _config("bend")[0] in message and "policy bend" in message
+    assert "UltraSpine/BendTwist-v3" in message and _config("bend")[0] in message and "policy bend" in message
 
 
 def test_contradicting_kwargs_are_refused_naming_the_key_and_both_values():
@@ -85,13 +85,13 @@ def test_an_older_version_of_the_policys_id_is_the_same_env():
 def test_policies_trained_on_different_envs_are_evaluated_apart():
     with pytest.raises(ValueError, match="trained on different envs.*evaluate them apart"):
         env_for_policies([_spec("bend"), _spec("bend_twist")])
-    env_id, _ = env_for_policies([_spec("bend"), _spec("bend_twist")], "UltraSpine/Bend-v2", force=True)
-    assert env_id == "UltraSpine/Bend-v2"  # on purpose: one env for both
+    env_id, _ = env_for_policies([_spec("bend"), _spec("bend_twist")], "UltraSpine/Bend-v3", force=True)
+    assert env_id == "UltraSpine/Bend-v3"  # on purpose: one env for both
 
 
 def test_load_policy_checks_a_given_env():
     with pytest.raises(CheckpointError, match="contradicts policy bend"):
-        load_policy("bend", "UltraSpine/Track-v2")
+        load_policy("bend", "UltraSpine/Track-v3")
     assert load_policy("bend", env_kwargs={"randomization": {"gear_ratio_error": 0.15}}).env == policy_env("bend")
 
 
@@ -115,12 +115,12 @@ def test_evaluate_runs_a_policy_on_its_env_without_flags(tmp_path):
 
 @pytest.mark.parametrize("command", ["evaluate", "record"])
 def test_evaluate_and_record_refuse_a_contradicting_env_with_status_2(command, tmp_path, capsys):
-    args = [command, "--policy", "bend_twist", "--env", "UltraSpine/Bend-v2", "--episodes", "1"]
+    args = [command, "--policy", "bend_twist", "--env", "UltraSpine/Bend-v3", "--episodes", "1"]
     with pytest.raises(SystemExit) as exit_:
         ultra_spine(args + (["--out", str(tmp_path / "r.rrd")] if command == "record" else []))
     assert exit_.value.code == 2
     err = capsys.readouterr().err
-    assert "contradicts policy bend_twist" in err and "UltraSpine/Bend-v2" in err and "--force-env" in err
+    assert "contradicts policy bend_twist" in err and "UltraSpine/Bend-v3" in err and "--force-env" in err
     assert not (tmp_path / "r.rrd").exists()
 
 

@@ -32,7 +32,7 @@ def current_pins():
 
 def test_both_set_point_ids_and_tracking_have_a_shipped_controller():
     env_ids = {pins.policy_env(d.name)[0] for d in FOLDERS}
-    assert env_ids >= {"UltraSpine/Bend-v2", "UltraSpine/BendTwist-v2", "UltraSpine/Track-v2"}
+    assert env_ids >= {"UltraSpine/Bend-v3", "UltraSpine/BendTwist-v3", "UltraSpine/Track-v3"}
 
 
 @pytest.mark.parametrize("folder", FOLDERS, ids=lambda d: d.name)

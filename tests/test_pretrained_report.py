@@ -7,13 +7,13 @@ def test_tracking_policies_are_also_evaluated_on_the_bend_and_return_profile():
     assert report_jobs("track") == [None, *TRACKING_PROFILES] and "bend_and_return" in TRACKING_PROFILES
     assert report_jobs("bend") == [None]
     job = report_job("track", "bend_and_return")
-    assert job.env_id == "UltraSpine/Track-v2" and job.stem == "pretrained_track_bend_and_return"
+    assert job.env_id == "UltraSpine/Track-v3" and job.stem == "pretrained_track_bend_and_return"
     assert job.env_kwargs["track"]["profile"] == "bend_and_return" and "reward" not in job.env_kwargs
-    assert job.title == "track: UltraSpine/Track-v2, bend_and_return references"
+    assert job.title == "track: UltraSpine/Track-v3, bend_and_return references"
     job = report_job("bend")
     assert job.stem == "pretrained_bend" and "track" not in job.env_kwargs
     assert job.env_kwargs["randomization"]["gear_ratio_error"] == 0.15
-    assert job.baselines == ("ik_open_loop", "ik_feedback", "ik_adaptive") and job.title == "bend: UltraSpine/Bend-v2"
+    assert job.baselines == ("ik_open_loop", "ik_feedback", "ik_adaptive") and job.title == "bend: UltraSpine/Bend-v3"
 
 
 def test_reports_record_a_shipped_policy_relative_to_the_package(tmp_path):

@@ -26,7 +26,7 @@ from ultra_spine_agents.evaluation.episodes import run_episode
 from ultra_spine_agents.runs import PRETRAINED_DIR
 from ultra_spine_env.recording import RecordRerun, SpineDrawing, recover_recording, tension_colors
 
-ENV = "UltraSpine/Bend-v2"
+ENV = "UltraSpine/Bend-v3"
 N_CABLES = 32
 RERUN = shutil.which("rerun") or str(Path(sys.executable).with_name("rerun"))
 
@@ -239,7 +239,7 @@ import numpy as np
 import ultra_spine_env
 from ultra_spine_env.recording import RecordRerun
 
-env = RecordRerun(gym.make("UltraSpine/Bend-v2"), sys.argv[1], flush_every=10)
+env = RecordRerun(gym.make("UltraSpine/Bend-v3"), sys.argv[1], flush_every=10)
 env.reset(seed=0)
 for k in range(1, 251):
     env.step(np.full(4, 0.5, np.float32))

@@ -16,7 +16,7 @@ from ultra_spine_env.errors import DisplayError
 
 HUMAN = """
 import gymnasium as gym, numpy as np, ultra_spine_env
-env = gym.make("UltraSpine/Bend-v2", render_mode="human")
+env = gym.make("UltraSpine/Bend-v3", render_mode="human")
 env.reset(seed=0, options={"target": (0.1, -0.05)})
 for _ in range(5):
     env.step(np.zeros(4, np.float32))
@@ -65,7 +65,7 @@ def test_human_render_opens_the_viewer_on_a_virtual_display(virtual_display):
 def test_human_render_without_a_display_is_one_clear_error(monkeypatch):
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    env = gym.make("UltraSpine/Bend-v2", render_mode="human")
+    env = gym.make("UltraSpine/Bend-v3", render_mode="human")
     with pytest.raises(DisplayError, match="needs a display.*xvfb-run.*rgb_array"):
         env.reset(seed=0)
     env.close()
@@ -74,7 +74,7 @@ def test_human_render_without_a_display_is_one_clear_error(monkeypatch):
 def test_rgb_array_frames_the_spine_and_its_target(monkeypatch):
     import ultra_spine_env.env
 
-    env = gym.make("UltraSpine/Bend-v2", render_mode="rgb_array")
+    env = gym.make("UltraSpine/Bend-v3", render_mode="rgb_array")
     env.reset(seed=0, options={"target": (0.1, -0.05)})
     frame = env.render()
     monkeypatch.setattr(ultra_spine_env.env, "add_target_ghost", lambda *args: None)
@@ -88,7 +88,7 @@ def test_rgb_array_frames_the_spine_and_its_target(monkeypatch):
 
 def test_the_vector_env_renders_rgb_array_and_has_a_render_fps():
     envs = gym.make_vec(
-        "UltraSpine/Bend-v2", num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array"
+        "UltraSpine/Bend-v3", num_envs=2, vectorization_mode="vector_entry_point", render_mode="rgb_array"
     )
     envs.reset(seed=0)
     frames = envs.render()

@@ -305,15 +305,15 @@ def test_cli_flags_are_validated(capsys):
 
 
 def test_a_target_outside_the_workspace_names_the_bound():
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     with pytest.raises(ValueError, match=r"theta_y\| must be <= 0.15 rad per gap"):
         env.reset(options={"target": (0.6, 0.6)})
     with pytest.raises(ValueError, match="psi must be 0, a bend task has no twist"):
         env.reset(options={"target": (0.05, 0.0, 0.02)})
     with pytest.raises(ValueError, match="psi.* <= 0.05"):
-        gym.make("UltraSpine/BendTwist-v2").reset(options={"target": (0.05, 0.0, 0.2)})
+        gym.make("UltraSpine/BendTwist-v3").reset(options={"target": (0.05, 0.0, 0.2)})
     with pytest.raises(ValueError, match="waypoints"):
-        gym.make("UltraSpine/Track-v2").reset(options={"target": [[0.05, 0.0], [0.3, 0.0]]})
+        gym.make("UltraSpine/Track-v3").reset(options={"target": [[0.05, 0.0], [0.3, 0.0]]})
     env.reset(seed=0)  # and the env still works
 
 
@@ -325,7 +325,7 @@ import gymnasium as gym, numpy as np
 import ultra_spine_env
 
 def rollout(env_id, seed):
-    env = gym.make(env_id, randomization={"gear_ratio_error": 0.1, "stiffness_spread": 0.05, "observation_noise": 1e-3})
+    env = gym.make(env_id, randomization={"gear_ratio_error": 0.1, "stiffness_spread": 0.05}, faults="lab")
     env.action_space.seed(3)
     obs, _ = env.reset(seed=seed, options={"start": "ik"})
     h = hashlib.sha256(obs.tobytes())
@@ -361,7 +361,7 @@ def test_same_seed_identical_in_subproc_vec_env():
 
     def run(cls, **kw):
         venv = make_vec_env(
-            "UltraSpine/Bend-v2",
+            "UltraSpine/Bend-v3",
             n_envs=2,
             seed=5,
             vec_env_cls=cls,

@@ -110,7 +110,7 @@ def test_subproc_workers_are_spawned_once_jax_runs(tmp_path):
     cfg = load_train_config(SBX_SAC, [("vec_env", "subproc"), ("n_envs", 2)])
     venv = make_vec_env(cfg, 2, seed=0)
     try:
-        assert isinstance(venv, SubprocVecEnv) and venv.get_attr("spec")[0].id == "UltraSpine/Bend-v2"
+        assert isinstance(venv, SubprocVecEnv) and venv.get_attr("spec")[0].id == "UltraSpine/Bend-v3"
         assert {type(p).__name__ for p in venv.processes} == {"SpawnProcess"}
         obs = venv.reset()
         assert obs.shape == (2, 75) and np.all(np.isfinite(obs))

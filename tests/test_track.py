@@ -7,7 +7,7 @@ import pytest
 import ultra_spine_env  # noqa: F401
 from ultra_spine_env.rotations import mat_to_quat
 
-TRACK_IDS = ["UltraSpine/Track-v2", "UltraSpine/TrackTwist-v2"]
+TRACK_IDS = ["UltraSpine/Track-v3", "UltraSpine/TrackTwist-v3"]
 
 
 @pytest.mark.parametrize("env_id", TRACK_IDS)
@@ -28,7 +28,7 @@ def test_random_reference_starts_upright_stays_in_the_workspace_and_in_the_spind
 
 def test_reference_poses_are_the_reachable_poses_of_the_reference():
     """Between the knots the interpolated tip pose stays within 0.5 mm and 1 mrad of the reachable pose."""
-    env = gym.make("UltraSpine/Track-v2")
+    env = gym.make("UltraSpine/Track-v3")
     env.reset(seed=1)
     u = env.unwrapped
     t, d = u.task, u.design
@@ -42,7 +42,7 @@ def test_reference_poses_are_the_reachable_poses_of_the_reference():
 
 
 def test_bend_and_return_is_the_fixed_profile():
-    env = gym.make("UltraSpine/Track-v2", track={"profile": "bend_and_return", "bend_amplitude": 0.1})
+    env = gym.make("UltraSpine/Track-v3", track={"profile": "bend_and_return", "bend_amplitude": 0.1})
     env.reset(seed=0)
     t = env.unwrapped.task
     time = np.arange(251) * 0.02
@@ -53,7 +53,7 @@ def test_bend_and_return_is_the_fixed_profile():
 
 
 def test_observation_holds_the_reference_now_and_its_preview():
-    env = gym.make("UltraSpine/Track-v2")
+    env = gym.make("UltraSpine/Track-v3")
     obs, _ = env.reset(seed=2)
     u = env.unwrapped
     s, t = u.observation_structure, u.task
@@ -67,7 +67,7 @@ def test_observation_holds_the_reference_now_and_its_preview():
 
 
 def test_waypoints_as_a_reset_option():
-    env = gym.make("UltraSpine/Track-v2")
+    env = gym.make("UltraSpine/Track-v3")
     _, info = env.reset(seed=0, options={"target": [[0.05, 0.0], [0.0, 0.05]]})
     np.testing.assert_allclose(env.unwrapped.task.waypoints_value[0], [[0.05, 0.0, 0.0], [0.0, 0.05, 0.0]])
     with pytest.raises(ValueError, match="waypoints"):
@@ -80,7 +80,7 @@ def test_vector_track_env_follows_the_same_references():
     n = 3
     kw = {"randomization": {"gear_ratio_error": 0.1}}
     venv = UltraSpineVectorEnv(n, "track", max_episode_steps=30, threads=2, **kw)
-    singles = [gym.make("UltraSpine/Track-v2", max_episode_steps=30, **kw) for _ in range(n)]
+    singles = [gym.make("UltraSpine/Track-v3", max_episode_steps=30, **kw) for _ in range(n)]
     vo, _ = venv.reset(seed=4)
     so = [e.reset(seed=4 + i)[0] for i, e in enumerate(singles)]
     np.testing.assert_allclose(vo, np.stack(so), rtol=0, atol=1e-12)
@@ -104,7 +104,7 @@ def test_tracking_evaluation_reports_errors_along_the_run():
     from ultra_spine_agents.evaluation.paired import ControllerSpec, evaluate_many
 
     kwargs = {"max_episode_steps": 40}
-    out = evaluate_many([ControllerSpec("baseline", "ik_open_loop")], "UltraSpine/Track-v2", 1, 5, kwargs)
+    out = evaluate_many([ControllerSpec("baseline", "ik_open_loop")], "UltraSpine/Track-v3", 1, 5, kwargs)
     summary, results = out["ik_open_loop"]
     (r,) = results
     assert r.oracle is None  # no static oracle for a moving reference
@@ -113,7 +113,7 @@ def test_tracking_evaluation_reports_errors_along_the_run():
     assert summary["rms_position_error_m"]["mean"] == pytest.approx(r.rms_position_error)
     assert math.isfinite(summary["max_orientation_error_rad"]["mean"])
     # the same episode stepped by hand: RMS and largest of the per-step errors
-    env = gym.make("UltraSpine/Track-v2", **kwargs)
+    env = gym.make("UltraSpine/Track-v3", **kwargs)
     ctrl = make_baseline("ik_open_loop", env)
     obs, _ = env.reset(seed=5)
     errors = []

@@ -457,11 +457,11 @@ def _write(path: Path, data: dict) -> Path:
 
 
 def test_a_base_merges_mappings_and_replaces_other_values(tmp_path):
-    _write(tmp_path / "parent.yaml", {"UltraSpine/Bend-v2": {"base": "ppo_bend_worst", "n_envs": 4}})
+    _write(tmp_path / "parent.yaml", {"UltraSpine/Bend-v3": {"base": "ppo_bend_worst", "n_envs": 4}})
     child = _write(
         tmp_path / "child.yaml",
         {
-            "UltraSpine/Bend-v2": {
+            "UltraSpine/Bend-v3": {
                 "base": "parent",  # beside the file before configs/train/
                 "env_kwargs": {"reward": {"precision": 1.0}},
                 "policy_kwargs": {"net_arch": [64]},
@@ -476,7 +476,7 @@ def test_a_base_merges_mappings_and_replaces_other_values(tmp_path):
 
 
 def test_a_bad_base_is_a_config_error_naming_it(tmp_path):
-    def check(body: dict, words: str, env: str = "UltraSpine/Bend-v2") -> None:
+    def check(body: dict, words: str, env: str = "UltraSpine/Bend-v3") -> None:
         with pytest.raises(ConfigError, match=words) as err:
             load_train_config(_write(tmp_path / "bad.yaml", {env: body}))
         assert err.value.key == "base"
@@ -484,12 +484,12 @@ def test_a_bad_base_is_a_config_error_naming_it(tmp_path):
     check({"base": "no_such_config"}, r"base 'no_such_config': no such training config \(looked for .*ppo_bend_worst")
     check({"base": 3}, r"base 3: expected a training config's name or path")
     check(
-        {"base": "ppo_bend_worst"}, r"'UltraSpine/Bend-v2', not of 'UltraSpine/BendTwist-v2'", "UltraSpine/BendTwist-v2"
+        {"base": "ppo_bend_worst"}, r"'UltraSpine/Bend-v3', not of 'UltraSpine/BendTwist-v3'", "UltraSpine/BendTwist-v3"
     )
-    _write(tmp_path / "list.yaml", {"UltraSpine/Bend-v2": [1, 2]})
+    _write(tmp_path / "list.yaml", {"UltraSpine/Bend-v3": [1, 2]})
     check({"base": "list"}, r"base 'list' \(.*list.yaml\) is not a training config")
-    _write(tmp_path / "a.yaml", {"UltraSpine/Bend-v2": {"base": "b"}})
-    _write(tmp_path / "b.yaml", {"UltraSpine/Bend-v2": {"base": "a"}})
+    _write(tmp_path / "a.yaml", {"UltraSpine/Bend-v3": {"base": "b"}})
+    _write(tmp_path / "b.yaml", {"UltraSpine/Bend-v3": {"base": "a"}})
     with pytest.raises(ConfigError, match=r"cycle \(a -> b -> a\)"):
         load_train_config(tmp_path / "a.yaml")
 
@@ -505,19 +505,19 @@ def test_a_sweep_of_a_config_with_a_base_trains_the_resolved_config():
 def test_a_base_path_is_relative_to_the_config_not_to_the_working_directory(tmp_path, monkeypatch):
     (tmp_path / "other").mkdir()
     (tmp_path / "sub").mkdir()
-    _write(tmp_path / "other" / "parent.yaml", {"UltraSpine/Bend-v2": {"base": "ppo_bend_worst", "n_envs": 4}})
-    child = _write(tmp_path / "sub" / "child.yaml", {"UltraSpine/Bend-v2": {"base": "../other/parent.yaml"}})
+    _write(tmp_path / "other" / "parent.yaml", {"UltraSpine/Bend-v3": {"base": "ppo_bend_worst", "n_envs": 4}})
+    child = _write(tmp_path / "sub" / "child.yaml", {"UltraSpine/Bend-v3": {"base": "../other/parent.yaml"}})
     monkeypatch.chdir(tmp_path / "sub")
     assert load_train_config(child).n_envs == 4
-    wrong = _write(tmp_path / "sub" / "wrong.yaml", {"UltraSpine/Bend-v2": {"base": "other/parent.yaml"}})
+    wrong = _write(tmp_path / "sub" / "wrong.yaml", {"UltraSpine/Bend-v3": {"base": "other/parent.yaml"}})
     monkeypatch.chdir(tmp_path)  # other/parent.yaml exists from here, but not beside wrong.yaml
     with pytest.raises(ConfigError, match=r"no such training config \(looked for .*sub/other/parent.yaml"):
         load_train_config(wrong)
 
 
 def test_an_error_in_a_base_names_the_chain_of_configs(tmp_path):
-    _write(tmp_path / "typo.yaml", {"UltraSpine/Bend-v2": {"base": "ppo_bend_worst", "n_envz": 3}})
-    child = _write(tmp_path / "child.yaml", {"UltraSpine/Bend-v2": {"base": "typo"}})
+    _write(tmp_path / "typo.yaml", {"UltraSpine/Bend-v3": {"base": "ppo_bend_worst", "n_envz": 3}})
+    child = _write(tmp_path / "child.yaml", {"UltraSpine/Bend-v3": {"base": "typo"}})
     chain = r"child.yaml \(base: typo.yaml -> ppo_bend_worst.yaml -> ppo_bend.yaml\).*n_envz"
     with pytest.raises(ConfigError, match=chain):
         load_train_config(child)

@@ -118,7 +118,7 @@ def test_the_final_table_is_in_percent_and_mrad():
         "orientation_error_rad": {"mean": 0.0088, "p95": 0.0201},
         "position_error_m": {"mean": 0.0023, "p95": 0.0051},
     }
-    evaluation = {"env_id": "UltraSpine/Bend-v2", "env_kwargs": {}, "episodes": 100, "controllers": {"policy": summary}}
+    evaluation = {"env_id": "UltraSpine/Bend-v3", "env_kwargs": {}, "episodes": 100, "controllers": {"policy": summary}}
     table = format_final_table(evaluation)
     head, row = table.splitlines()[1:3]
     assert "success [%]" in head and "[mrad]" in head and "[mm]" in head and "[rad]" not in head
@@ -161,7 +161,7 @@ def _fake_run(path: Path, seed: int, final_episodes: int) -> Path:
 
     run = RunFolder(path)
     run.create()
-    run.write_config({"UltraSpine/Bend-v2": {"algo": "sac", "seed": seed, "env_kwargs": {}}})
+    run.write_config({"UltraSpine/Bend-v3": {"algo": "sac", "seed": seed, "env_kwargs": {}}})
     for k, success in enumerate((0.2, 0.6, 0.9)):
         run.append_curve_point({"timesteps": 1000 * (k + 1), "wall_s": 60.0 * (k + 1), "episodes": 4,
                                 "success_rate": success, "orientation_error_mean": 0.01,
@@ -170,7 +170,7 @@ def _fake_run(path: Path, seed: int, final_episodes: int) -> Path:
               "ik_feedback")}  # fmt: skip
     (run.eval_dir / "baselines.json").write_text(json.dumps(levels))
     controllers = {name: {"success_rate": 0.75} for name in ("policy", "ik_open_loop", "ik_feedback")}
-    run.write_evaluation({"env_id": "UltraSpine/Bend-v2", "env_kwargs": {}, "episodes": final_episodes,
+    run.write_evaluation({"env_id": "UltraSpine/Bend-v3", "env_kwargs": {}, "episodes": final_episodes,
                           "controllers": controllers})  # fmt: skip
     return path
 

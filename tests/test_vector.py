@@ -14,8 +14,12 @@ RANDOM = {
         "stiffness_spread": 0.1,
         "mass_spread": 0.1,
         "damping_spread": 0.2,
-        "observation_noise": 0.001,
-    }
+    },
+    "sensors": {  # every part of the sensor model at work: noise, latency, rates, the velocity estimator
+        "pose": {"position_std": 0.001, "orientation_std": 0.002, "latency": 0.01, "rate": 100.0},
+        "velocity": {"estimator": "poses", "cutoff": 10.0},
+        "spindles": {"std": 0.001, "latency": 0.02, "rate": 25.0},
+    },
 }
 EPISODE = 40  # steps: short episodes, so that a test crosses several autoresets
 
@@ -77,7 +81,7 @@ def test_env_i_is_the_single_env_seeded_seed_plus_i_across_autoresets(env_id):
 def test_same_step_autoreset_keeps_the_final_observation(extra):
     n, seed = 3, 5
     venv = UltraSpineVectorEnv(n, "bend", max_episode_steps=EPISODE, autoreset_mode="SameStep", **RANDOM, **extra)
-    singles, _ = _singles("UltraSpine/Bend-v2", n, seed, **extra)
+    singles, _ = _singles("UltraSpine/Bend-v3", n, seed, **extra)
     venv.reset(seed=seed)
     actions = np.random.default_rng(1).uniform(-1, 1, (EPISODE + 3, n, 4)).astype(np.float32)
     ended = 0
@@ -136,7 +140,7 @@ def test_one_env_diverging_ends_its_episode_only():
 
 def test_make_vec_passes_env_kwargs_and_threads():
     venv = gym.make_vec(
-        "UltraSpine/BendTwist-v2",
+        "UltraSpine/BendTwist-v3",
         num_envs=3,
         vectorization_mode="vector_entry_point",
         randomization={"gear_ratio_error": 0.1},
@@ -154,8 +158,8 @@ def test_sb3_adapter_seeds_like_dummy_vec_env_and_reports_episode_ends():
 
     from ultra_spine_agents.training.vec import make_native_vec_env
 
-    native = make_native_vec_env("UltraSpine/Bend-v2", 3, RANDOM)
-    dummy = make_vec_env("UltraSpine/Bend-v2", n_envs=3, seed=7, env_kwargs=RANDOM)
+    native = make_native_vec_env("UltraSpine/Bend-v3", 3, RANDOM)
+    dummy = make_vec_env("UltraSpine/Bend-v3", n_envs=3, seed=7, env_kwargs=RANDOM)
     native.seed(7)
     np.testing.assert_allclose(native.reset(), dummy.reset(), rtol=0, atol=1e-12)
     native.venv.max_episode_steps = 2

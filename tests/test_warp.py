@@ -34,19 +34,19 @@ def torch():
     return pytest.importorskip("torch")
 
 
-def make_warp(env_id: str = "UltraSpine/Bend-v2", n: int = N, **kwargs):
+def make_warp(env_id: str = "UltraSpine/Bend-v3", n: int = N, **kwargs):
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", backend="warp", device="cpu",
                         **kwargs)  # fmt: skip
 
 
-def make_c(env_id: str = "UltraSpine/Bend-v2", n: int = N, **kwargs):
+def make_c(env_id: str = "UltraSpine/Bend-v3", n: int = N, **kwargs):
     return gym.make_vec(env_id, num_envs=n, vectorization_mode="vector_entry_point", **kwargs)
 
 
 def test_the_default_vector_env_imports_no_warp():
     code = (
         "import sys, gymnasium as gym, ultra_spine_env\n"
-        "v = gym.make_vec('UltraSpine/Bend-v2', num_envs=2, vectorization_mode='vector_entry_point')\n"
+        "v = gym.make_vec('UltraSpine/Bend-v3', num_envs=2, vectorization_mode='vector_entry_point')\n"
         "v.reset(seed=0); v.step(v.action_space.sample())\n"
         "print(sorted(m for m in ('warp', 'mujoco_warp') if m in sys.modules))\n"
     )
@@ -56,7 +56,7 @@ def test_the_default_vector_env_imports_no_warp():
 
 @pytest.mark.slow  # the module's heavy test: two ids x 250 steps on both engines (and the first compile)
 @pytest.mark.parametrize(
-    "env_id, autoreset_mode", [("UltraSpine/Bend-v2", "NextStep"), ("UltraSpine/BendTwist-v2", "SameStep")]
+    "env_id, autoreset_mode", [("UltraSpine/Bend-v3", "NextStep"), ("UltraSpine/BendTwist-v3", "SameStep")]
 )
 def test_the_warp_backend_steps_the_c_engines_episodes(torch, env_id, autoreset_mode):
     """N = 4 spines, the same seeds and random actions, 250 steps with autoresets (100-step episodes), against the

@@ -64,7 +64,7 @@ def test_installed_wheel_makes_both_ids_and_evaluates_a_shipped_policy_from_anot
     code = (
         "import gymnasium as gym, ultra_spine_env, sys\n"
         "assert 'site-packages' in ultra_spine_env.__file__, ultra_spine_env.__file__\n"
-        "for env_id in ('UltraSpine/Bend-v2', 'UltraSpine/BendTwist-v2'):\n"
+        "for env_id in ('UltraSpine/Bend-v3', 'UltraSpine/BendTwist-v3'):\n"
         "    env = gym.make(env_id)\n"
         "    obs, _ = env.reset(seed=0)\n"
         "    env.step(env.action_space.sample())\n"

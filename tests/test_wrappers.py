@@ -10,8 +10,8 @@ from ultra_spine_agents.controllers.baselines import make_baseline
 def test_zero_offset_is_the_open_loop_baseline():
     """A zero offset drives the spindles like ik_open_loop."""
     kwargs = {"randomization": {"gear_ratio_error": 0.1}}
-    wrapped = SpindleOffsetAction(gym.make("UltraSpine/Bend-v2", **kwargs))
-    plain = gym.make("UltraSpine/Bend-v2", **kwargs)
+    wrapped = SpindleOffsetAction(gym.make("UltraSpine/Bend-v3", **kwargs))
+    plain = gym.make("UltraSpine/Bend-v3", **kwargs)
     baseline = make_baseline("ik_open_loop", plain)
     o1, _ = wrapped.reset(seed=4)
     o2, _ = plain.reset(seed=4)
@@ -24,7 +24,7 @@ def test_zero_offset_is_the_open_loop_baseline():
 
 
 def test_offset_moves_the_spindle_target():
-    env = SpindleOffsetAction(gym.make("UltraSpine/Bend-v2"), max_offset=0.3)
+    env = SpindleOffsetAction(gym.make("UltraSpine/Bend-v3"), max_offset=0.3)
     obs, _ = env.reset(seed=0, options={"target": (0.0, 0.0)})
     for _ in range(40):
         obs, *_ = env.step(np.array([1.0, -1.0, 0.5, 0.0], np.float32))
@@ -39,7 +39,7 @@ class _Const:
 
 
 def test_offset_controller_drives_the_plain_env():
-    env = gym.make("UltraSpine/Bend-v2")
+    env = gym.make("UltraSpine/Bend-v3")
     ctrl = OffsetController(_Const(), env.unwrapped.config, max_offset=0.2)
     obs, _ = env.reset(seed=0, options={"target": (0.0, 0.0)})
     for _ in range(20):
@@ -54,7 +54,7 @@ def test_load_policy_applies_the_action_mode(tmp_path):
 
     from ultra_spine_agents.controllers.policy import load_policy
 
-    model = PPO("MlpPolicy", gym.make("UltraSpine/Bend-v2"), n_steps=64, batch_size=32, device="cpu")
+    model = PPO("MlpPolicy", gym.make("UltraSpine/Bend-v3"), n_steps=64, batch_size=32, device="cpu")
     model.save(tmp_path / "model.zip")
     assert not isinstance(load_policy(tmp_path / "model.zip"), OffsetController)
     from ultra_spine_agents.training.config import load_train_config
@@ -64,7 +64,7 @@ def test_load_policy_applies_the_action_mode(tmp_path):
     (tmp_path / "config.yml").write_text(yaml.safe_dump(config.to_file_dict()))
     policy = load_policy(tmp_path / "model.zip")
     assert isinstance(policy, OffsetController)
-    obs, _ = gym.make("UltraSpine/Bend-v2").reset(seed=0)
+    obs, _ = gym.make("UltraSpine/Bend-v3").reset(seed=0)
     assert policy.predict(obs)[0].shape == (4,)
 
 
@@ -73,8 +73,8 @@ def test_zero_residual_is_the_feedback_baseline():
     from ultra_spine_agents.controllers.action_modes import FeedbackOffsetAction, FeedbackOffsetController
 
     kwargs = {"randomization": {"gear_ratio_error": 0.15}}
-    wrapped = FeedbackOffsetAction(gym.make("UltraSpine/Bend-v2", **kwargs))
-    plain = gym.make("UltraSpine/Bend-v2", **kwargs)
+    wrapped = FeedbackOffsetAction(gym.make("UltraSpine/Bend-v3", **kwargs))
+    plain = gym.make("UltraSpine/Bend-v3", **kwargs)
     baseline = make_baseline("ik_feedback", plain)
     o1, _ = wrapped.reset(seed=2)
     o2, _ = plain.reset(seed=2)

@@ -1,7 +1,7 @@
 """ultra_spine_env: MuJoCo model, statics and Gymnasium environments of the ULTRA Spine.
 
-Importing the package registers `UltraSpine/Bend-v2`, `UltraSpine/BendTwist-v2` (set-points) and
-`UltraSpine/Track-v2`, `UltraSpine/TrackTwist-v2` (references to follow), each with a native
+Importing the package registers `UltraSpine/Bend-v3`, `UltraSpine/BendTwist-v3` (set-points) and
+`UltraSpine/Track-v3`, `UltraSpine/TrackTwist-v3` (references to follow), each with a native
 vector env (`gym.make_vec(id, num_envs, vectorization_mode="vector_entry_point")`). An id's version
 moves with anything that moves its results (docs/design.md, "Versions"); an older version raises
 Gymnasium's `DeprecatedEnv`, naming the current one.
@@ -30,7 +30,7 @@ __all__ = [
 ]
 
 #: The version of every registered id (docs/versions.md's table says what each changed).
-ENV_VERSION = 2
+ENV_VERSION = 3
 #: Registered ids and their env configs (configs/env/<name>.yaml).
 ENV_IDS = {
     f"UltraSpine/{name}-v{ENV_VERSION}": config

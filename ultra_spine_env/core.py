@@ -21,7 +21,7 @@ device for MuJoCo Warp ("warp", `warp_plant.WarpPlant`), both behind `plant.Plan
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -34,6 +34,7 @@ from .info import INFO_KEYS, info_keys_markdown, on_divergence, per_spine, step_
 from .observation import ObservationStructure
 from .plant import MujocoPlant, Plant, PlantReading
 from .quantities import StepQuantities
+from .sensors import SensorModel, measured_view
 from .tasks import PoseTask, task_class
 
 __all__ = [
@@ -164,12 +165,15 @@ class EpisodeState:
         last_action: each spine's last action (N, n_spindles), zeros after a reset.
         last_obs: each spine's last observation (N, size) float32 (what a diverged step returns again).
         memory: each carried entry's value (`observation.Carry`), by entry name, (N, ...).
+        sensors: the sensors' memory (`sensors.SensorModel`: the last control steps' states, the newest samples and
+            their noise, the velocity estimate), by name, (N, ...); empty where the sensors are exact.
     """
 
     steps: Any
     last_action: Any
     last_obs: Any
     memory: dict[str, Any]
+    sensors: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
@@ -182,6 +186,16 @@ class StepResult:
     terminated: Any
     truncated: Any
     info: dict[str, Any]
+
+
+def _set_rows(memory: dict[str, Any], values: dict[str, Any], ix: Any, n: int, xp: Any = NUMPY) -> None:
+    """Write the rows `ix` of each array of `memory` from `values` (arrays over those rows), making an array (n, ...)
+    where `memory` has none of that name yet."""
+    for name, value in values.items():
+        target = memory.get(name)
+        if target is None:
+            target = memory[name] = xp.zeros((n, *value.shape[1:]), dtype=value.dtype)
+        target[ix] = value
 
 
 class SpineStep:
@@ -269,7 +283,13 @@ class SpineStep:
             "error_scales": task.error_scales,
             "spindle_mean": xp.asarray(np.full(s, 1.0 / s)),  # a mean over the spindles as one product
         }
-        self._noise = c.randomization.observation_noise
+        #: The sensors (`sensors.SensorModel`), or None where they measure the true state exactly.
+        self.sensors = None if c.sensors.exact else SensorModel(c.sensors, self.dt, d.spine_cfg.n_vertebrae - 1, s)
+        if self.sensors is not None and not xp.is_numpy:
+            raise ValueError(
+                "backend='warp' has no sensor model (sensors: noise, latency, rate, a velocity estimator); use the "
+                "default exact sensors, or backend='mujoco'"
+            )
 
     def index_of(self, idx):
         """Host indices of spines as an index of the step's arrays."""
@@ -291,24 +311,27 @@ class SpineStep:
             **self.task.quantities(*reading.tip_pose, steps, rows),
         )
 
-    def _outcome(self, q: StepQuantities, work: Any, host_rows: Sequence[int], last_obs: Any, skip: Any = None):
-        """(observations (n, size) float32, rewards (n,), infos) of the spines of `q` whose observation before noise
-        is `work` (its per-episode entries written, float64; host indices `host_rows` for their generators; no
-        noise drawn for the host mask `skip`, spines about to be reset). A diverged spine gets `last_obs`' row,
-        reward 0 and the `InfoKey.on_divergence` values."""
+    def _seen(self, q: StepQuantities, sensors: dict | None, host_rows: Sequence[int], skip: Any, rows=None):
+        """(the step as the controller sees it, the sensors' memory after it): `q` itself where the sensors are exact,
+        else its measured view (`sensors.measured_view`) from the sensors' memory `sensors` before the step, the
+        new samples' noise drawn from the generators of the spines `host_rows` (none for the host mask `skip`)."""
+        if self.sensors is None:
+            return q, None
+        rngs = [self.rngs[i] for i in host_rows]
+        measured, after = self.sensors.measure(q, sensors, rngs, skip)
+        return measured_view(q, measured, self.task, self._constants, rows), after
+
+    def _outcome(self, q: StepQuantities, m: StepQuantities, work: Any, last_obs: Any):
+        """(observations (n, size) float32, rewards (n,), infos) of the spines of `q` (the true step) whose
+        controller sees `m` (the measured one) and whose observation is `work` (its per-episode entries written,
+        float64). A diverged spine gets `last_obs`' row, reward 0 and the `InfoKey.on_divergence` values."""
         xp = self.xp
         for sl, value in self._per_step:
-            work[:, sl] = value(q)
+            work[:, sl] = value(m)
         reward, terms = self.task.reward(q)
         reward = per_spine(reward, q.n, xp)
         obs = xp.astype(work, xp.float32)
         diverged = q.diverged
-        if self._noise:  # each spine's own generator (none for a diverged step), drawn on the host
-            bad = xp.to_numpy(diverged) if skip is None else xp.to_numpy(diverged) | skip
-            ok = [j for j in range(len(bad)) if not bad[j]]
-            if ok:
-                noise = np.stack([self.rngs[host_rows[j]].normal(0.0, self._noise, work.shape[1]) for j in ok])
-                obs[ok] = xp.astype(work[ok] + xp.asarray(noise), xp.float32)
         info = step_infos(q, self.task.term_names, terms, xp)
         if xp.any(diverged):
             obs[diverged] = last_obs[diverged]
@@ -341,16 +364,17 @@ class SpineStep:
         st.steps[ix] = 0
         st.last_action[ix] = 0.0
         q = self._quantities(plant.reading().rows(ix), xp.zeros((len(idx), self.design.n_spindles)), st.steps[ix], ix)
+        sensors = None if self.sensors is None else self.sensors.start(q)
+        m, sensors = self._seen(q, sensors, idx, None, ix)
+        if sensors is not None:
+            _set_rows(st.sensors, sensors, ix, self.n)
         for e in self._carried:
-            value = q.carried[e.name] = e.carry.start(q)
-            memory = st.memory.get(e.name)
-            if memory is None:
-                memory = st.memory[e.name] = xp.zeros((self.n, *value.shape[1:]))
-            memory[ix] = value
+            value = m.carried[e.name] = e.carry.start(m)
+            _set_rows(st.memory, {e.name: value}, ix, self.n, xp)
         work = self._work[ix]
         for sl, value in self._per_episode:
-            work[:, sl] = value(q)
-        obs, _, info = self._outcome(q, work, idx, st.last_obs[ix])
+            work[:, sl] = value(m)
+        obs, _, info = self._outcome(q, m, work, st.last_obs[ix])
         self._work[ix] = work
         st.last_obs[ix] = obs
         return obs, info
@@ -366,14 +390,17 @@ class SpineStep:
         actions = check_actions(actions, self.action_shape, self.xp).reshape(self.n, -1)
         reading = self.plant.advance(actions)
         q = self._quantities(reading, st.last_action, st.steps + 1)
-        memory = st.memory
-        for e in self._carried:
-            q.carried[e.name] = e.carry.advance(q, memory[e.name])
         resets = reset is not None and reset.any()
-        obs, reward, info = self._outcome(q, self._work, range(self.n), st.last_obs, reset if resets else None)
+        skip = None
+        if self.sensors is not None:  # no noise drawn for a diverged spine, nor one about to be reset
+            skip = self.xp.to_numpy(q.diverged) | reset if resets else self.xp.to_numpy(q.diverged)
+        m, sensors = self._seen(q, st.sensors, range(self.n), skip)
+        for e in self._carried:
+            m.carried[e.name] = e.carry.advance(m, st.memory[e.name])
+        obs, reward, info = self._outcome(q, m, self._work, st.last_obs)
         terminated = task.terminated(q)
         truncated = task.truncated(q, terminated)
-        self._after_step(q, obs)
+        self._after_step(q, m, obs, sensors)
         if resets:
             idx = np.flatnonzero(reset)
             ix = self.index_of(idx)
@@ -383,15 +410,17 @@ class SpineStep:
                 info[k][ix] = v
         return StepResult(obs, reward, terminated, truncated, info)
 
-    def _after_step(self, q: StepQuantities, obs: Any) -> None:
-        """The one place a step changes the episodes' state: its control steps, last action and observation, and
-        the carried entries' memory."""
+    def _after_step(self, q: StepQuantities, m: StepQuantities, obs: Any, sensors: dict | None) -> None:
+        """The one place a step changes the episodes' state: its control steps, last action and observation, the
+        carried entries' memory (of the controller's view `m`) and the sensors' memory."""
         st = self.state
         st.steps += 1
         st.last_action[...] = q.action
         st.last_obs[...] = obs
-        for name, value in q.carried.items():
+        for name, value in m.carried.items():
             st.memory[name][...] = value
+        if sensors is not None:
+            st.sensors = sensors
 
     def close(self) -> None:
         self.plant.close()

@@ -30,7 +30,12 @@ RANDOMIZATION = {
     "stiffness_spread": 0.1,
     "mass_spread": 0.1,
     "damping_spread": 0.2,
-    "observation_noise": 0.001,
+}
+#: The sensors of the rollout: every part of the model at work (noise, latency, a rate, the velocity estimator).
+SENSORS = {
+    "pose": {"position_std": 0.001, "orientation_std": 0.002, "latency": 0.01, "rate": 100.0},
+    "velocity": {"estimator": "poses", "cutoff": 10.0},
+    "spindles": {"std": 0.001, "latency": 0.02, "rate": 25.0},
 }
 #: Two digests agree when every number is within RTOL of its quantity's sum of magnitudes (float32
 #: observations: their rounding is 6e-8 of a value).
@@ -45,7 +50,7 @@ def rollout(env_id: str, seed: int = SEED, steps: int = STEPS, **env_kwargs: Any
 
     import ultra_spine_env  # noqa: F401  (registers the ids)
 
-    kwargs = {"randomization": RANDOMIZATION, **env_kwargs}
+    kwargs = {"randomization": RANDOMIZATION, "sensors": SENSORS, **env_kwargs}
     env = gym.make(env_id, max_episode_steps=EPISODE, **kwargs)
     structure = env.unwrapped.observation_structure
     rng = np.random.default_rng(seed)

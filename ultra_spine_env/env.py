@@ -91,7 +91,7 @@ class UltraSpineEnv(gym.Env):
     ## Arguments
     `config`: an env config name (shipped with the package: `bend`, `bend_twist`) or a path; any key
     of it can be overridden by keyword (nested dicts merge), e.g.
-    `gym.make("UltraSpine/Bend-v2", randomization={"gear_ratio_error": 0.1})`.
+    `gym.make("UltraSpine/Bend-v3", randomization={"gear_ratio_error": 0.1})`.
     `render_mode`: None, "human" (MuJoCo's viewer in a window, updated at every reset and step; needs a
     display, e.g. `xvfb-run` on a server) or "rgb_array" (`render()` returns a 480 x 640 frame of the spine
     with its target pose as a pale blue ghost; headless with `MUJOCO_GL=egl`).
@@ -108,6 +108,13 @@ class UltraSpineEnv(gym.Env):
     contact, the target. A diverged step reports NaN for what it cannot know.
 
     ## Version history
+    v3 (package 0.5): a sensor model in physical units replaces `randomization.observation_noise` (one std on
+    every entry alike): `sensors` (vertebra poses from motion capture with noise, latency and a rate, velocities
+    from the simulator or estimated from the measured poses, spindle encoders); the observation's derived entries
+    (tip errors, corrections, history) from the measurements, success and reward from the true state; `faults`
+    presets (`lab`); the episode's length the task's own (`episode_duration`; no TimeLimit registered); the step
+    written once for one spine and a batch, pure (docs/architecture.md). With exact sensors (the default) an
+    episode is v2's, bit for bit but for last-bit rounding.
     v2 (package 0.4): the drive at every timestep (the current limit checked at each, the rest lengths
     following the spindles within a period); Euler at 4 ms for routed cables (5 timesteps per period);
     `info["over_rating"]`; targets outside the workspace refused.

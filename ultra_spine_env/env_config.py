@@ -8,8 +8,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from .config import from_mapping, load_yaml, resolve_config, spec
+from .config import config_names, did_you_mean, from_mapping, load_yaml, resolve_config, spec
 from .errors import ConfigError
+from .sensors import Sensors
 from .tasks import TASKS
 
 
@@ -55,7 +56,6 @@ class Randomization:
     stiffness_spread: float = spec("relative spread of each cable's K", lo=0.0, hi=0.5, default=0.0)
     mass_spread: float = spec("relative spread of each vertebra's mass", lo=0.0, hi=0.5, default=0.0)
     damping_spread: float = spec("relative spread of each cable's damping", lo=0.0, hi=0.9, default=0.0)
-    observation_noise: float = spec("std of additive observation noise", lo=0.0, hi=1.0, default=0.0)
     eyelet_friction_spread: float = spec(
         "relative spread of each eyelet's friction coefficient, uniform in +-value (with eyelet friction on)",
         lo=0.0,
@@ -143,6 +143,16 @@ class EnvConfig:
         default=False,
     )
 
+    sensors: Sensors = spec(
+        "what the observation measures, and how well: vertebra poses (motion capture), velocities, spindle encoders "
+        "(ultra_spine_env.sensors; exact by default)",
+        default=Sensors(),
+    )
+    faults: str | None = spec(
+        "the fault preset the config was loaded with (configs/faults/<name>.yaml, laid under the keys given; "
+        "none: no preset)",
+        default=None,
+    )
     observe_history: int = spec(
         "append the last this many control steps' spindle angles, tip errors (raw and in success-threshold units "
         "through tanh) and actions, newest first (a short memory from which a policy can identify the hardware; "
@@ -192,6 +202,35 @@ def spine_layout(spine: Any) -> str | None:
     return str(beside) if Path(layout).suffix in (".yaml", ".yml") and beside.is_file() else layout
 
 
+def fault_presets() -> list[str]:
+    """The fault presets shipped with the package (configs/faults/<name>.yaml)."""
+    return config_names("faults")
+
+
+def _with_faults(data: Mapping[str, Any], overrides: Mapping[str, Any]) -> Mapping[str, Any]:
+    """The env config's data with its fault preset (`faults`, given or in the file) laid over it: the preset's keys
+    over the file's, the keys given (`overrides`, merged later) over both. A preset is a name or a path."""
+    name = overrides.get("faults", data.get("faults"))
+    if name is None:
+        return data
+    if not isinstance(name, str):
+        raise ConfigError(f"faults must be a preset's name or path, got {name!r}", key="faults")
+    try:
+        preset_path = resolve_config(name, "faults")
+    except ConfigError:
+        raise ConfigError(
+            f"unknown fault preset {name!r}{did_you_mean(name, fault_presets())}; expected one of {fault_presets()} or "
+            "a path to a YAML file of env-config keys",
+            key="faults",
+        ) from None
+    preset = load_yaml(preset_path)
+    if not isinstance(preset, Mapping):
+        raise ConfigError("a fault preset is a mapping of env-config keys", source=str(preset_path))
+    if "faults" in preset:
+        raise ConfigError("a fault preset cannot name another preset", source=str(preset_path), key="faults")
+    return {**deep_merge(data, preset), "faults": name}
+
+
 def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvConfig:
     """Load `configs/env/<name>.yaml` (or a path); nested keyword overrides are merged in, then checked.
 
@@ -200,6 +239,8 @@ def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvC
     """
     path = resolve_config(path_or_name, "env")
     data = load_yaml(path)
+    if isinstance(data, Mapping):
+        data = _with_faults(data, overrides)
     if isinstance(data, Mapping) and overrides:
         data = deep_merge(data, overrides)
     if isinstance(data, Mapping) and "layout" not in overrides:
@@ -207,6 +248,15 @@ def load_env_config(path_or_name: str | Path = "bend", **overrides: Any) -> EnvC
         if own is not None:
             data = {**data, "layout": own}
     source = f"{path} (with overrides {sorted(overrides)})" if overrides else path
+    randomization = data.get("randomization") if isinstance(data, Mapping) else None
+    if isinstance(randomization, Mapping) and "observation_noise" in randomization:
+        raise ConfigError(
+            "randomization.observation_noise is gone (ids v3): the sensors say what each observed quantity's noise "
+            "is, in its units (sensors.pose.position_std [m], orientation_std [rad], sensors.spindles.std [rad]; "
+            "faults='lab' for a lab's)",
+            source=str(source),
+            key="randomization.observation_noise",
+        )
     if isinstance(data, Mapping) and isinstance(data.get("track"), Mapping) and "duration" in data["track"]:
         raise ConfigError(
             "track.duration is now episode_duration (the task owns the episode's length; a reference spans it)",

@@ -344,7 +344,7 @@ class RecordRerun(gym.Wrapper):
 
     Use it from a script:
 
-        env = RecordRerun(gym.make("UltraSpine/Bend-v2"), "rollout.rrd")
+        env = RecordRerun(gym.make("UltraSpine/Bend-v3"), "rollout.rrd")
         obs, info = env.reset(seed=0)
         ...
         env.close()  # flushes and finalises the file

@@ -13,7 +13,7 @@ Env i reset with seed s + i (as Gymnasium seeds a vector env's envs) has the epi
 bit for bit (a test checks it): both faces run the same step; observations and rewards agree within 1e-12
 (numpy's matrix products may round a batch of one and a batch of eight differently in the last bits).
 
-    envs = gym.make_vec("UltraSpine/Bend-v2", num_envs=32, vectorization_mode="vector_entry_point")
+    envs = gym.make_vec("UltraSpine/Bend-v3", num_envs=32, vectorization_mode="vector_entry_point")
     obs, infos = envs.reset(seed=0)
     obs, rewards, terminations, truncations, infos = envs.step(envs.action_space.sample())
 
@@ -28,7 +28,7 @@ actions may be tensors on the device or numpy arrays. For numpy, wrap it in Gymn
 `gymnasium.wrappers.vector.ArrayConversion(envs, env_xp=torch, target_xp=numpy)` (needs array-api-compat,
 part of the warp extra).
 
-    envs = gym.make_vec("UltraSpine/Bend-v2", num_envs=4096, vectorization_mode="vector_entry_point",
+    envs = gym.make_vec("UltraSpine/Bend-v3", num_envs=4096, vectorization_mode="vector_entry_point",
                         backend="warp", device="cuda")
 """
 

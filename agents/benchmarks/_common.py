@@ -148,7 +148,7 @@ def script_main(
     parser = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--seconds", type=float, default=2.0, help=seconds_help)
     if env_id:
-        parser.add_argument("--env-id", default="UltraSpine/Bend-v2")
+        parser.add_argument("--env-id", default="UltraSpine/Bend-v3")
     parser.add_argument("--json", default=None, help="write the figures to this file")
     args = parser.parse_args()
     out = run(args.seconds, args.env_id) if env_id else run(args.seconds)

@@ -6,7 +6,7 @@
   solve spent in the QP solver.
 - forward_statics_ms: the equilibrium of a pose's exact IK rest lengths found from the upright pose
   (`upright`), and the solve a reset does (`reset`: least-squares spindle angles of the `columns`
-  layout, from the family pose; bending poses, |theta| <= 0.15 rad per gap, as in Bend-v2; routed
+  layout, from the family pose; bending poses, |theta| <= 0.15 rad per gap, as in Bend-v3; routed
   cables, as in the envs). Its
   baseline, `simulate_to_rest_ms`, is MuJoCo simulating the same spine from upright until every
   vertebra is within 1e-6 m of the IK pose (measured only with a budget of 1 s or more: it takes
@@ -66,7 +66,7 @@ def bench_forward(cable_model: str, seconds: float, simulate: bool) -> dict:
     ik = InverseStatics(cfg, cable_model, "exact")
     fs = ForwardStatics(cfg, cable_model)
     poses = np.random.default_rng(1).uniform(-0.15, 0.15, size=(32, 3))
-    poses[:, 2] = 0.0  # bending poses (Bend-v2's workspace): the columns layout cannot twist
+    poses[:, 2] = 0.0  # bending poses (Bend-v3's workspace): the columns layout cannot twist
     sols = [ik.solve(*t) for t in poses]
     act = Actuation(
         load_layout("columns"), ik.cable_names, cfg.n_vertebrae, cable_model, ik.solve(0, 0, 0).rest_lengths

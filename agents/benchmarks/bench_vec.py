@@ -80,7 +80,7 @@ def _vector_block(venv, n: int):
 
 def run(
     seconds: float = 2.0,
-    env_id: str = "UltraSpine/Bend-v2",
+    env_id: str = "UltraSpine/Bend-v3",
     sizes: tuple[int, ...] = SIZES,
     threads: tuple[int, ...] | None = None,
     n_workers: int = 2,

@@ -29,7 +29,7 @@ from ..training.config import TRAIN_CONFIG_DIR
 SIZES = {"cpu": (1, 4, 16, 64, 256), "cuda": (1, 64, 1024, 4096, 16384, 65536)}
 #: The largest N the C engine's vector env is built for (its models' compile grows with N).
 C_MAX = 1024
-ENV_ID = "UltraSpine/Bend-v2"
+ENV_ID = "UltraSpine/Bend-v3"
 TRAIN_CONFIG = TRAIN_CONFIG_DIR / "ppo_bend_warp.yaml"
 
 

@@ -63,7 +63,7 @@ SMOKE_ACCURACY = {
     "episode_s": 0.1,
     "reference_dt": 0.001,
 }
-ENV_IDS = ("UltraSpine/Bend-v2", "UltraSpine/BendTwist-v2")
+ENV_IDS = ("UltraSpine/Bend-v3", "UltraSpine/BendTwist-v3")
 
 
 def run(

@@ -30,7 +30,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--controller", action="append", default=[], metavar="NAME", help="a baseline (default: ik_feedback)"
     )
-    p.add_argument("--env", default=None, help="env id (default: the policy's, else UltraSpine/Bend-v2)")
+    p.add_argument("--env", default=None, help="env id (default: the policy's, else UltraSpine/Bend-v3)")
     p.add_argument("--env-kwargs", default=None, metavar="JSON", help="keyword arguments for gym.make (JSON)")
     p.add_argument("--force-env", action="store_true", help="as evaluate's: a policy on another env on purpose")
     p.add_argument(

@@ -10,7 +10,7 @@ Minari's episode metadata keeps the seed: `dataset.recover_environment()` reset 
 first observation again.
 
 Dataset ids (`dataset_id`): `ultra-spine/<env>-<controller>-v<N>`, `<env>` the env id's name in snake case
-with its version (`UltraSpine/Bend-v2` -> `bend-v2`), `<controller>` the controller's label (a baseline's or
+with its version (`UltraSpine/Bend-v3` -> `bend-v2`), `<controller>` the controller's label (a baseline's or
 privileged controller's name, a policy's folder name), N the dataset's own version (0 first), e.g.
 `ultra-spine/bend-v2-ik_feedback-v0`. Minari keeps datasets under `MINARI_DATASETS_PATH` (default
 ~/.minari/datasets).
@@ -41,7 +41,7 @@ DATA_FORMATS = ("arrow", "hdf5")
 
 def dataset_id(env_id: str, controller: str, version: int = 0) -> str:
     """The dataset id of `controller`'s rollouts on `env_id` (module docstring), e.g.
-    ``dataset_id("UltraSpine/Bend-v2", "ik_feedback")`` -> ``"ultra-spine/bend-v2-ik_feedback-v0"``.
+    ``dataset_id("UltraSpine/Bend-v3", "ik_feedback")`` -> ``"ultra-spine/bend-v2-ik_feedback-v0"``.
 
     Raises:
         ValueError: an env id that is not `Namespace/Name-vN`, or a negative version.

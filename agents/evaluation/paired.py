@@ -281,7 +281,7 @@ def with_policy_observation(env_kwargs: Mapping[str, Any], specs: Sequence[Contr
 
 
 #: The env of an evaluation without a policy, or of policies without a run config.
-DEFAULT_ENV_ID = "UltraSpine/Bend-v2"
+DEFAULT_ENV_ID = "UltraSpine/Bend-v3"
 
 
 def env_for_policies(

@@ -17,7 +17,7 @@ from ..evaluation.paired import EVAL_SEED, ControllerSpec, evaluate_many
 #: The coefficients of the sweep: frictionless, PTFE-like (0.05-0.1), steel on steel or aluminium (0.2-0.3).
 COEFFICIENTS = (0.0, 0.05, 0.1, 0.2, 0.3)
 CONTROLLERS = ("ik_open_loop", "ik_feedback")
-ENV_ID = "UltraSpine/Bend-v2"
+ENV_ID = "UltraSpine/Bend-v3"
 
 
 def friction_sweep(

@@ -33,7 +33,7 @@ from ultra_spine_env.errors import InfeasibleStatics
 LAYOUTS = ("columns", "prototype")
 #: Bend's workspace: |theta_x|, |theta_y| <= 0.15 rad per gap.
 THETA_MAX = 0.15
-ENV_ID = "UltraSpine/Bend-v2"
+ENV_ID = "UltraSpine/Bend-v3"
 
 
 def corner_poses(theta_max: float = THETA_MAX) -> list[tuple[float, float]]:

@@ -2,7 +2,7 @@
 # (drawn anew each episode): the policy must compensate. The env steps on all CPUs and so does PPO's
 # update (the two take turns); a sweep trial takes its own CPUs (one by default). The base of ppo_bend_long,
 # ppo_bend_worst and ppo_bend_hard (and of theirs): a change here changes them.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 2000000

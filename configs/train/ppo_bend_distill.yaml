@@ -3,7 +3,7 @@
 # actor, whose input (the observation with its 0.2 s history, without the gear ratios) must identify the
 # hardware; the critic fits the returns meanwhile. Then PPO fine-tunes from there with a smaller step.
 # Issue 32's teacher-student study (agents/training/distill.py).
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: ppo_bend_history    # everything else as there
   distill:
     teacher: oracle_feedback

@@ -1,7 +1,7 @@
-# PPO on UltraSpine/Bend-v2 as a residual on ik_feedback (agents/controllers/action_modes.py): the policy
+# PPO on UltraSpine/Bend-v3 as a residual on ik_feedback (agents/controllers/action_modes.py): the policy
 # adds up to +-0.1 rad to the feedback baseline's spindle command, so it starts as ik_feedback and learns
 # what the integral feedback misses (gear-ratio error up to 15 % per drum, drawn anew each episode).
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 1500000

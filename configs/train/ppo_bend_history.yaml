@@ -3,7 +3,7 @@
 # `history` entry), from which it can identify the drawn gear ratios; the critic also sees those ratios
 # (`gear_ratio_error`, privileged: the actor's input has it zeroed). Issue 32's history-PPO study; the base
 # of ppo_bend_distill.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: ppo_bend_anneal     # everything else as there
   env_kwargs:
     observe_history: 10     # [control steps]

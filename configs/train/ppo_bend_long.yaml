@@ -1,6 +1,6 @@
 # ppo_bend, longer and with the precision reward term: 6 M steps (the learning rate's schedule) in a
 # 60-minute box. The base of ppo_bend_cubic, ppo_bend_smooth and ppo_bend_integral: a change here changes them.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: ppo_bend            # everything else as there
   n_timesteps: 6000000
   env_kwargs:

@@ -1,7 +1,7 @@
-# PPO on UltraSpine/Bend-v2 with the spindle-offset action (agents/controllers/action_modes.py): the policy
+# PPO on UltraSpine/Bend-v3 with the spindle-offset action (agents/controllers/action_modes.py): the policy
 # corrects the nominal spindle angles of the target by up to +-0.3 rad, so it starts as ik_open_loop and
 # learns the compensation of the gear-ratio error (up to 15 % per drum, drawn anew each episode).
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 400000

@@ -1,7 +1,7 @@
 # PPO from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
 # (drawn anew each episode): the policy must compensate. The env and PPO's update on all CPUs (two runs at
 # once on a 2-core machine: give each --set env_threads=1 --set torch_threads=1).
-UltraSpine/BendTwist-v2:
+UltraSpine/BendTwist-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 1500000

@@ -1,8 +1,8 @@
-# PPO on UltraSpine/BendTwist-v2 as a residual on ik_feedback (agents/controllers/action_modes.py): the
+# PPO on UltraSpine/BendTwist-v3 as a residual on ik_feedback (agents/controllers/action_modes.py): the
 # policy adds up to +-0.15 rad to the feedback baseline's spindle command, so it starts as ik_feedback and
 # learns what the integral feedback misses (gear-ratio error up to 15 % per drum, drawn anew each episode).
 # The shipped agents/pretrained/bend_twist was trained by `python train.py --config` this file.
-UltraSpine/BendTwist-v2:
+UltraSpine/BendTwist-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 160000

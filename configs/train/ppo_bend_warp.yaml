@@ -3,7 +3,7 @@
 # (8 x ppo_bend's), cut into 8 minibatches; the rest (the drawn gear ratios, the reward, the schedule) is
 # ppo_bend_anneal's. Not tuned on a GPU yet (docs/benchmarks.md, "MuJoCo Warp"); on a machine without one,
 # --set device=cpu runs the same kernels on Warp's CPU device (slowly: a check, not a training).
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: ppo_bend_anneal     # everything else as there
   vec_env: warp
   device: cuda

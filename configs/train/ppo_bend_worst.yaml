@@ -3,7 +3,7 @@
 # error's term rises along the success test's boundary. Its base is ppo_bend with ppo_bend_long's changes
 # (a base's reward.precision could not be taken out). The base of ppo_bend_anneal (python train.py's default
 # and the shipped bend) and ppo_bend_asym: a change here changes them.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: ppo_bend            # everything else as there
   n_timesteps: 6000000
   env_kwargs:

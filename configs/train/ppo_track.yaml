@@ -1,8 +1,8 @@
-# PPO on UltraSpine/Track-v2 with the spindle-offset action (agents/controllers/action_modes.py): the policy
+# PPO on UltraSpine/Track-v3 with the spindle-offset action (agents/controllers/action_modes.py): the policy
 # corrects the reference's nominal spindle angles by up to +-0.15 rad (a zero action is feed-forward IK
 # along the reference) and sees the reference 0.1, 0.2 and 0.4 s ahead; gear ratios off by up to 15 % per
 # drum, drawn anew each episode. The env and PPO's update on all CPUs.
-UltraSpine/Track-v2:
+UltraSpine/Track-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 2000000

@@ -1,7 +1,7 @@
 # SAC from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
 # (drawn anew each episode). 16 envs per step, 2 gradient steps per step of the 16. The base of sac_bend_long
 # (and of sbx_sac_bend_long).
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: sac
   policy: MlpPolicy
   n_timesteps: 600000

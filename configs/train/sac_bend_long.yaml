@@ -1,6 +1,6 @@
 # sac_bend, longer and with ppo_bend_long's precision reward term: a 60-minute box, a replay buffer of 1 M
 # steps and the learning rate's linear schedule over 1 M steps. The base of sbx_sac_bend_long.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   base: sac_bend            # everything else as there
   n_timesteps: 1000000
   env_kwargs:

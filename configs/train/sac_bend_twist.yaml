@@ -1,6 +1,6 @@
 # SAC from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
 # (drawn anew each episode). 16 envs per step, 2 gradient steps per step of the 16.
-UltraSpine/BendTwist-v2:
+UltraSpine/BendTwist-v3:
   algo: sac
   policy: MlpPolicy
   n_timesteps: 450000

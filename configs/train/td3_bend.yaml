@@ -1,6 +1,6 @@
 # TD3 from scratch on the env's own action (spindle speeds), gear ratios off by up to 15 % per drum
 # (drawn anew each episode). 16 envs per step, 2 gradient steps per step of the 16.
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: td3
   policy: MlpPolicy
   n_timesteps: 800000

@@ -14,7 +14,7 @@ Add a term:
     def spindle_travel(q):
         return -np.abs(q.spindle_angles).sum(axis=-1)
 
-    env = gym.make("UltraSpine/Bend-v2", reward={"spindle_travel": 0.1})
+    env = gym.make("UltraSpine/Bend-v3", reward={"spindle_travel": 0.1})
 
 A term gets arrays with a leading batch axis: of one spine (n = 1) from the single env, of N from the
 vector env. Write it with numpy along the last axis and it serves both; write it with `q.xp` (the step's

@@ -1,4 +1,4 @@
-# UltraSpine/Bend-v2: the paper's four column spindles (1:2:3:4), bending targets (theta_x, theta_y).
+# UltraSpine/Bend-v3: the paper's four column spindles (1:2:3:4), bending targets (theta_x, theta_y).
 spine: paper              # configs/spine/<name>.yaml
 cable_model: routed       # the prototype's cables: the spindles wind routed cables (docs/design.md §2)
 layout: columns           # configs/actuation/<name>.yaml
@@ -24,4 +24,3 @@ randomization:            # all off here; training configs switch them on
   stiffness_spread: 0.0   # relative spread of each cable's K, uniform in +-value
   mass_spread: 0.0        # relative spread of each vertebra's mass and inertia
   damping_spread: 0.0     # relative spread of each cable's damping
-  observation_noise: 0.0  # std of Gaussian noise added to every observation entry

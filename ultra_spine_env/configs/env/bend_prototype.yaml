@@ -1,4 +1,4 @@
-# UltraSpine/BendPrototype-v2: Bend on the prototype's layout (§5.4: spindles on vertebrae 1 and 3, drums 1:1:2:3,
+# UltraSpine/BendPrototype-v3: Bend on the prototype's layout (§5.4: spindles on vertebrae 1 and 3, drums 1:1:2:3,
 # configs/actuation/prototype.yaml), in the workspace its reachable poses span: beyond |theta| ~ 0.07 rad per gap the
 # spindle angles that fit the exact IK leave the spine without an equilibrium or with its rods colliding
 # (docs/paper.md, the layouts).
@@ -27,4 +27,3 @@ randomization:            # all off here; training configs switch them on
   stiffness_spread: 0.0   # relative spread of each cable's K, uniform in +-value
   mass_spread: 0.0        # relative spread of each vertebra's mass and inertia
   damping_spread: 0.0     # relative spread of each cable's damping
-  observation_noise: 0.0  # std of Gaussian noise added to every observation entry

@@ -1,4 +1,4 @@
-# UltraSpine/BendTwist-v2: bend_x, bend_y, twist, tension spindles; targets (theta_x, theta_y, psi).
+# UltraSpine/BendTwist-v3: bend_x, bend_y, twist, tension spindles; targets (theta_x, theta_y, psi).
 spine: paper              # configs/spine/<name>.yaml
 cable_model: routed       # the prototype's cables: the spindles wind routed cables (docs/design.md §2)
 layout: bend_twist        # configs/actuation/<name>.yaml
@@ -24,4 +24,3 @@ randomization:            # all off here; training configs switch them on
   stiffness_spread: 0.0   # relative spread of each cable's K, uniform in +-value
   mass_spread: 0.0        # relative spread of each vertebra's mass and inertia
   damping_spread: 0.0     # relative spread of each cable's damping
-  observation_noise: 0.0  # std of Gaussian noise added to every observation entry

@@ -1,4 +1,4 @@
-# UltraSpine/TrackTwist-v2: bend_x, bend_y, twist, tension spindles follow a reference (theta_x, theta_y, psi)(t).
+# UltraSpine/TrackTwist-v3: bend_x, bend_y, twist, tension spindles follow a reference (theta_x, theta_y, psi)(t).
 spine: paper              # configs/spine/<name>.yaml
 cable_model: routed       # the prototype's cables: the spindles wind routed cables (docs/design.md §2)
 layout: bend_twist        # configs/actuation/<name>.yaml
@@ -24,7 +24,6 @@ randomization:            # all off here; training configs switch them on
   stiffness_spread: 0.0   # relative spread of each cable's K, uniform in +-value
   mass_spread: 0.0        # relative spread of each vertebra's mass and inertia
   damping_spread: 0.0     # relative spread of each cable's damping
-  observation_noise: 0.0  # std of Gaussian noise added to every observation entry
 track:                    # the reference to follow (ultra_spine_env.tasks.track)
   profile: random         # random (a spline from upright through waypoints) | bend_and_return (the MPC work's)
   waypoints: 2            # of a random reference, drawn in the workspace
