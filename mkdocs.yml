@@ -74,6 +74,7 @@ nav:
       - Sweeps: sweeps.md
       - Evaluation and recordings: evaluation.md
       - Datasets: datasets.md
+      - Faults: faults.md
       - Benchmarks: benchmarks.md
   - Design:
       - The robot and the model: design.md
