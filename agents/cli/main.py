@@ -11,10 +11,25 @@ from collections.abc import Sequence
 
 from ultra_spine_env.errors import UltraSpineError
 
-from . import bench, curves, dataset, evaluate, exits, ik, paper, record, render, sweep, train
+from . import (
+    bench,
+    curves,
+    dataset,
+    evaluate,
+    excite,
+    exits,
+    hardware,
+    identify,
+    ik,
+    paper,
+    record,
+    render,
+    sweep,
+    train,
+)
 
 #: The subcommands, in the order `ultra-spine --help` lists them.
-SUBCOMMANDS = (train, evaluate, record, render, dataset, ik, paper, bench, curves, sweep)
+SUBCOMMANDS = (train, evaluate, record, render, dataset, hardware, excite, identify, ik, paper, bench, curves, sweep)
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -1,8 +1,11 @@
 """Model-based baselines with the `predict(obs)` interface of an SB3 model.
 
-Both read only what a controller on the hardware has: the observation (target, spindle angles, the
+They read only what a controller on the hardware has: the observation (target, spindle angles, the
 measured tip pose error). They assume the *nominal* gear ratios, springs and masses: they work on
-the env's `SpineDesign` (its statics and actuation), never on its MuJoCo model.
+the env's `SpineDesign` (its statics and actuation), never on its MuJoCo model; or, given a robot's
+hardware file as their internal model (`model=`, `ultra-spine evaluate --model robot.json`), on a
+`calibrated.CalibratedDesign` of it: inverse statics with its springs and masses, the angle fit through its
+drum ratios and rest-length offsets, its forward statics for the Jacobians and the target's angles.
 
 - `IKOpenLoop` (``ik_open_loop``): target -> exact inverse statics -> least-squares spindle angles
   -> drive the spindles there at full speed and hold. No feedback: the paper's design.
@@ -23,6 +26,7 @@ import numpy as np
 
 from ultra_spine_env.env_config import EnvConfig
 from ultra_spine_env.errors import ForwardStaticsError
+from ultra_spine_env.hardware_file import HardwareSpec
 from ultra_spine_env.observation import ObservationStructure
 from ultra_spine_env.plant import CORRECTION_CUTOFF, CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
 from ultra_spine_env.rotations import quat_to_mat
@@ -30,6 +34,32 @@ from ultra_spine_env.rotations import quat_to_mat
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law
 #: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
 POSITION_WEIGHT = CORRECTION_POSITION_WEIGHT
+
+
+#: What a baseline may take as its internal model: nothing (the nominal design), a hardware file's path, a
+#: `HardwareSpec`, or a design (a `CalibratedDesign`).
+ModelSource = Any
+
+
+def internal_model(
+    nominal: SpineDesign, model: ModelSource = None, thresholds: tuple[float, float] = (0.02, 0.005)
+) -> SpineDesign:
+    """The design a model-based controller works on: `nominal` itself for `model` None, else the calibrated
+    design of `model` (a hardware file's path, a `HardwareSpec`, or a design returned as it is), aiming within
+    the success `thresholds` (rad, m).
+
+    Raises:
+        ConfigError: a hardware file that is missing, unreadable or of another robot (naming both).
+    """
+    if model is None:
+        return nominal
+    if isinstance(model, SpineDesign):
+        return model
+    from .calibrated import CalibratedDesign
+
+    if isinstance(model, HardwareSpec):
+        return CalibratedDesign(nominal, model, thresholds=thresholds)
+    return CalibratedDesign.from_file(nominal, str(model), thresholds=thresholds)
 
 
 class ObsLayout:
@@ -72,22 +102,27 @@ class _Baseline:
         self._state: dict[int, Any] = {}
 
     @classmethod
-    def from_env(cls, env, **kwargs: Any) -> _Baseline:
-        """A baseline for `env` (a gym env, possibly wrapped), sharing its nominal design."""
+    def from_env(cls, env, model: ModelSource = None, **kwargs: Any) -> _Baseline:
+        """A baseline for `env` (a gym env, possibly wrapped), on its nominal design, or on the hardware `model`
+        (a hardware file's path, a `HardwareSpec` or a `CalibratedDesign`, `internal_model`)."""
         u = env.unwrapped
-        kwargs.setdefault("action_curve", u.config.action_curve)
-        return cls(u.design, u.observation_structure, u.dt, **kwargs)
+        c = u.config
+        kwargs.setdefault("action_curve", c.action_curve)
+        design = internal_model(u.design, model, (c.success_orientation, c.success_position))
+        return cls(design, u.observation_structure, u.dt, **kwargs)
 
     @classmethod
-    def from_config(cls, config: EnvConfig, **kwargs: Any) -> _Baseline:
-        """A baseline for an env of `config`, with a design of its own (no MuJoCo model is built)."""
+    def from_config(cls, config: EnvConfig, model: ModelSource = None, **kwargs: Any) -> _Baseline:
+        """A baseline for an env of `config`, with a design of its own (no MuJoCo model is built), nominal or of
+        the hardware `model` (`from_env`)."""
         from ultra_spine_env.core import design_of, observation_structure_of
         from ultra_spine_env.plant import substeps
 
         design = design_of(config)
         dt = substeps(config.control_dt, design.timestep)[1]
         kwargs.setdefault("action_curve", config.action_curve)
-        return cls(design, observation_structure_of(design, config), dt, **kwargs)
+        thresholds = (config.success_orientation, config.success_position)
+        return cls(internal_model(design, model, thresholds), observation_structure_of(design, config), dt, **kwargs)
 
     def target_angles(self, target: np.ndarray) -> np.ndarray:
         """Nominal spindle angles [rad] for a target (theta_x, theta_y, psi) [rad per gap]."""
@@ -310,11 +345,11 @@ class IKAdaptive(_Baseline):
         self._plans: dict[tuple, tuple] = {}
 
     @classmethod
-    def from_env(cls, env, **kwargs: Any) -> IKAdaptive:
+    def from_env(cls, env, model: ModelSource = None, **kwargs: Any) -> IKAdaptive:
         c = env.unwrapped.config
         kwargs.setdefault("success_orientation", c.success_orientation)
         kwargs.setdefault("success_position", c.success_position)
-        return super().from_env(env, **kwargs)
+        return super().from_env(env, model, **kwargs)
 
     def plan(self, target: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]]:
         """(target angles [rad], nominal weighted tip Jacobian (6, n_spindles), shaper impulses) of a target."""
@@ -410,10 +445,11 @@ class IKAdaptive(_Baseline):
 BASELINES = {"ik_open_loop": IKOpenLoop, "ik_feedback": IKFeedback, "ik_adaptive": IKAdaptive, "zero": ZeroController}
 
 
-def make_baseline(name: str, env: gym.Env) -> _Baseline:
-    """The baseline called `name` for `env` (it shares the env's nominal design)."""
+def make_baseline(name: str, env: gym.Env, model: ModelSource = None) -> _Baseline:
+    """The baseline called `name` for `env`: on the env's nominal design, or on the hardware `model` (a hardware
+    file's path, a `HardwareSpec` or a `CalibratedDesign`: `internal_model`)."""
     try:
         cls = BASELINES[name]
     except KeyError:
         raise ValueError(f"unknown controller {name!r}; expected one of {sorted(BASELINES)}") from None
-    return cls.from_env(env)
+    return cls.from_env(env, model)

@@ -3,11 +3,11 @@
 A dataset holds, per episode, the observations (the reset's and every step's), actions, rewards,
 terminations, truncations and infos: every key of the env's info (`ultra_spine_env.core.INFO_KEYS`, the
 reward terms' `reward_<term>`) and the episode's drawn hardware (`HardwareInfo`: the drums' gear ratios
-and their errors, every cable's stiffness and damping, the vertebrae's mass scales, the eyelets' friction
-where modelled), the same in every step of an episode. Episode i is reset with seed + i, as
-`ultra-spine evaluate` resets it, so a dataset's episode is the evaluation's episode of the same seed, and
-Minari's episode metadata keeps the seed: `dataset.recover_environment()` reset with it gives the episode's
-first observation again.
+and their errors, every cable's stiffness, damping and rest-length offset, the vertebrae's mass scales, the
+actuation delay, the eyelets' friction where modelled), the same in every step of an episode. Episode i is
+reset with seed + i, as `ultra-spine evaluate` resets it, so a dataset's episode is the evaluation's episode of
+the same seed, and Minari's episode metadata keeps the seed: `dataset.recover_environment()` reset with it gives
+the episode's first observation again.
 
 Dataset ids (`dataset_id`): `ultra-spine/<env>-<controller>-v<N>`, `<env>` the env id's name in snake case
 with its version (`UltraSpine/Bend-v2` -> `bend-v2`), `<controller>` the controller's label (a baseline's or
@@ -60,9 +60,11 @@ class HardwareInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """Adds the episode's drawn hardware to the info of every reset and step (arrays, the same in every step
     of an episode): `hardware_gear_ratios` (n_cables, n_spindles) [-], `hardware_gear_ratio_error` (each
     wound drum's G_hw / G - 1) [-], `hardware_stiffness` (n_cables,) [N/m], `hardware_damping` (n_cables,)
-    [N s/m], `hardware_mass_scale` (n_moving,) [-] and, where eyelet friction is modelled,
-    `hardware_friction` (n_eyelets,) [-]. Every info value becomes a numpy array or scalar of a fixed type
-    (Minari stacks them). Recorded in the env spec, so `MinariDataset.recover_environment()` has it too."""
+    [N s/m], `hardware_mass_scale` (n_moving,) [-], `hardware_rest_offset` (n_cables,) [m] (each rest length
+    minus the nominal one), `hardware_actuation_delay` [s] (rounded to MuJoCo timesteps) and, where eyelet
+    friction is modelled, `hardware_friction` (n_eyelets,) [-]. Every info value becomes a numpy array or scalar
+    of a fixed type (Minari stacks them). Recorded in the env spec, so `MinariDataset.recover_environment()` has
+    it too."""
 
     def __init__(self, env: gym.Env):
         gym.utils.RecordConstructorArgs.__init__(self)
@@ -81,7 +83,21 @@ class HardwareInfo(gym.Wrapper, gym.utils.RecordConstructorArgs):
         }
         if hw.friction is not None and np.size(hw.friction):
             out["hardware_friction"] = np.array(hw.friction, dtype=np.float64)
+        out["hardware_rest_offset"] = self._rest_offset(hw, len(u.design.cable_names))
+        plant = u.plant
+        out["hardware_actuation_delay"] = np.float64(float(plant.delay[0]) * plant._h)
         return out
+
+    def _rest_offset(self, hw, n_cables: int) -> np.ndarray:
+        """Each cable's rest-length offset [m]: the plant's (once `Hardware` has them), a pinned hardware's
+        (`identify.pinning.PinnedHardware` inside this wrapper), else none."""
+        offset = getattr(hw, "rest_offset", None)
+        if offset is None:
+            try:
+                offset = self.env.get_wrapper_attr("hardware_spec").rest_offset
+            except AttributeError:
+                offset = np.zeros(n_cables)
+        return np.array(offset, dtype=np.float64)
 
     def reset(self, **kwargs: Any):
         obs, info = self.env.reset(**kwargs)

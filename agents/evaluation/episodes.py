@@ -108,9 +108,18 @@ _ORACLES: dict[tuple, Oracle] = {}
 
 
 def oracle_of(env: gym.Env, seed: int) -> Oracle:
-    """The oracle of the episode `env` was just reset to with `seed` (cached: the same for every controller)."""
+    """The oracle of the episode `env` was just reset to with `seed` (cached: the same for every controller; the key
+    holds the episode's hardware too, so a robot pinned across episodes gets its own)."""
     u = env.unwrapped
-    key = (repr(u.config), seed)
+    hw = u.plant.hardware.spine(0)
+    offset = getattr(hw, "rest_offset", None)
+    hardware = (
+        hw.G.tobytes(),
+        hw.stiffness.tobytes(),
+        hw.mass_scale.tobytes(),
+        None if offset is None else offset.tobytes(),
+    )
+    key = (repr(u.config), seed, hardware)
     if key not in _ORACLES:
         if len(_ORACLES) > 10_000:
             _ORACLES.clear()

@@ -399,3 +399,74 @@ def run_excitation(
         source=source or f"excitation on {env.spec.id if env.spec else 'env'} seed {seed}",
     )
     return log, np.array(truth)
+
+
+def record_dataset(
+    env_id: str,
+    plan: Excitation,
+    dataset_id: str,
+    env_kwargs: dict[str, Any] | None = None,
+    hardware: Any = None,
+    noise: MocapNoise = LAB_MOCAP,
+    seed: int = 0,
+    noise_seed: int | None = None,
+    overwrite: bool = False,
+    data_format: str = "arrow",
+) -> str:
+    """Run `plan` on `env_id` (reset with `seed`; on `hardware`, a `HardwareSpec` pinned across the episode, else the
+    seed's draw) and write it as a Minari dataset of one episode: observations, actions, every info key, the
+    episode's hardware (`evaluation.datasets.HardwareInfo`) and the motion capture (`MocapInfo`:
+    `infos["mocap_pose"]` with `noise`, `infos["mocap_pose_true"]` without). Returns the dataset id.
+
+    Raises:
+        ValueError: a dataset of that id exists and not `overwrite`, or an unknown data format.
+        ConfigError: Minari is not installed.
+    """
+    import warnings
+
+    import ultra_spine_env
+
+    from ..evaluation.datasets import DATA_FORMATS, HardwareInfo, import_minari
+    from .pinning import PinnedHardware
+
+    minari = import_minari()
+    if data_format not in DATA_FORMATS:
+        raise ValueError(f"data_format must be one of {DATA_FORMATS}, got {data_format!r}")
+    if dataset_id in minari.list_local_datasets():
+        if not overwrite:
+            raise ValueError(f"dataset {dataset_id!r} exists under {minari.storage.get_dataset_path()} (--overwrite)")
+        minari.delete_dataset(dataset_id)
+    kwargs = dict(env_kwargs or {})
+    base = gym.make(env_id, max_episode_steps=10**6, **kwargs)  # the excitation, not the time limit, ends it
+    env = PinnedHardware(base, hardware) if hardware is not None else base
+    u = env.unwrapped
+    rec = MocapInfo(env, noise, seed if noise_seed is None else noise_seed)
+    collector = minari.DataCollector(HardwareInfo(rec), record_infos=True, data_format=data_format)
+    follower = PlanFollower(plan, u.dt, u.design.max_speed, u.config.action_curve)
+    try:
+        obs, info = collector.reset(seed=seed)
+        for _ in range(int(math.ceil(plan.duration / u.dt))):
+            a = follower.command(np.asarray(info["spindle_angles"], dtype=float))
+            obs, _, terminated, truncated, info = collector.step(a)
+            if terminated:
+                raise RuntimeError("the spine diverged or overloaded a cable during the excitation")
+        with warnings.catch_warnings():
+            for key in ("author", "author_email", "code_permalink"):
+                warnings.filterwarnings("ignore", message=f"`{key}` is set to None", category=UserWarning)
+            collector.create_dataset(
+                dataset_id=dataset_id,
+                eval_env=env.spec,
+                algorithm_name="ultra-spine excitation",
+                description=(
+                    f"the excitation ({len(plan.holds)} holds of {plan.hold} s, {plan.duration:.1f} s) on {env_id} "
+                    "with "
+                    f"env kwargs {kwargs}, reset seed {seed}"
+                    + (" on a pinned hardware" if hardware is not None else "")
+                    + f"; infos hold the motion capture (mocap_pose: {noise.position} m, {noise.rotation} rad noise) "
+                    "and the episode's hardware (hardware_*)"
+                ),
+                requirements=[f"ultra-spine-env=={ultra_spine_env.__version__}"],
+            )
+    finally:
+        collector.close()
+    return dataset_id

@@ -74,18 +74,30 @@ def pin(env: gym.Env, spec: HardwareSpec) -> tuple[np.ndarray, dict[str, Any]]:
     return obs[0], info
 
 
-class PinnedHardware(gym.Wrapper):
-    """Every episode of `env` on the hardware `spec` (`pin` after each reset): the targets and starts still come
-    from the reset seed, the hardware no longer."""
+class PinnedHardware(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Every episode of `env` on the hardware `hardware` (`pin` after each reset): the targets and starts still come
+    from the reset seed, the hardware no longer. `hardware`: a `HardwareSpec`, a hardware file's document (a
+    dict) or its path; recorded in the env spec as the document, so a Minari dataset's `recover_environment()`
+    pins it again."""
 
-    def __init__(self, env: gym.Env, spec: HardwareSpec):
-        super().__init__(env)
-        spec.check(env.unwrapped.design)
-        self.spec = spec
+    def __init__(self, env: gym.Env, hardware: HardwareSpec | dict | str):
+        from ultra_spine_env.hardware_file import from_dict, load
+
+        design = env.unwrapped.design
+        if isinstance(hardware, HardwareSpec):
+            spec = hardware
+        elif isinstance(hardware, dict):
+            spec = from_dict(hardware, design, "<hardware document>")
+        else:
+            spec = load(hardware, design)
+        spec.check(design)
+        gym.utils.RecordConstructorArgs.__init__(self, hardware=spec.to_dict(design))
+        gym.Wrapper.__init__(self, env)
+        self.hardware_spec = spec
 
     def reset(self, **kwargs: Any):
         self.env.reset(**kwargs)
-        return pin(self.env, self.spec)
+        return pin(self.env, self.hardware_spec)
 
 
 def make_pinned_env(env_id: str, spec: HardwareSpec, **env_kwargs: Any) -> gym.Env:
