@@ -46,6 +46,8 @@ def test_a_small_dataset_loads_and_its_episodes_replay(datasets_path):
         assert np.all(ep.infos["hardware_gear_ratios"] == ep.infos["hardware_gear_ratios"][0])  # per episode
         assert np.abs(ep.infos["hardware_gear_ratio_error"]).max() <= 0.15
         assert ep.infos["tip_orientation_error"].shape == (13,)
+        assert ep.infos["hardware_rest_offset"].shape == (13, 32) and not ep.infos["hardware_rest_offset"].any()
+        assert ep.infos["hardware_actuation_delay"].shape == (13,)
         ratios.append(ep.infos["hardware_gear_ratios"][0])
         obs, info = env.reset(seed=seed)  # the same seed: the same first observation and hardware
         np.testing.assert_array_equal(obs, ep.observations[0])

@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     cmd = "dataset"
     if args.episodes < 1:
         raise fail(cmd, f"--episodes {args.episodes} must be at least 1")
-    specs = parse_controllers(cmd, args.controller, args.policy)
+    specs = parse_controllers(cmd, args.controller, args.policy, args.model)
     controller = only_one(cmd, specs)
     if args.path:
         os.environ["MINARI_DATASETS_PATH"] = os.path.abspath(args.path)

@@ -85,6 +85,13 @@ def add_common_arguments(p: argparse.ArgumentParser, episodes: int, many: bool =
         help="run a policy on --env/--env-kwargs even where they contradict its run config (e.g. a robustness "
         "test on harder hardware)",
     )
+    p.add_argument(
+        "--model",
+        default=None,
+        metavar="FILE.json",
+        help="a hardware file (docs/lab.md: `ultra-spine identify --out`) as the baselines' internal model instead "
+        "of the nominal design: their inverse statics, angle fit and Jacobians on it (labels get @<file stem>)",
+    )
     p.add_argument("--episodes", type=int, default=episodes, help=f"episodes per controller (default: {episodes})")
     p.add_argument(
         "--seed", type=int, default=EVAL_SEED, help=f"episode i is reset with seed + i (default: {EVAL_SEED})"
@@ -142,8 +149,11 @@ def only_one(command: str, specs: Sequence[ControllerSpec]) -> ControllerSpec:
     return specs[0]
 
 
-def parse_controllers(command: str, controllers: Sequence[str], policies: Sequence[str]) -> list[ControllerSpec]:
-    """Specs for every --policy then every --controller (comma lists split), checked, with unique labels."""
+def parse_controllers(
+    command: str, controllers: Sequence[str], policies: Sequence[str], model: str | None = None
+) -> list[ControllerSpec]:
+    """Specs for every --policy then every --controller (comma lists split), checked, with unique labels; the
+    baselines on the hardware file `model` where given (--model)."""
     specs = []
     for path in policies:
         try:
@@ -160,14 +170,14 @@ def parse_controllers(command: str, controllers: Sequence[str], policies: Sequen
                 raise fail(
                     command, f"--controller {name!r} is not a controller; expected one of {', '.join(BASELINES)}"
                 )
-            specs.append(ControllerSpec("baseline", name))
+            specs.append(ControllerSpec("baseline", name, model=model))
     if not specs:
         raise fail(command, "give at least one --policy PATH or --controller NAME")
     labels: dict[str, int] = {}
     unique = []
     for s in specs:  # two policies in folders of the same name: policy, policy_2
         n = labels[s.label] = labels.get(s.label, 0) + 1
-        unique.append(s if n == 1 else ControllerSpec(s.kind, s.source, f"{s.label}_{n}"))
+        unique.append(s if n == 1 else ControllerSpec(s.kind, s.source, f"{s.label}_{n}", s.model))
     return unique
 
 
@@ -178,7 +188,8 @@ def build_controllers(command: str, specs: Sequence[ControllerSpec], env: gym.En
         try:
             out.append(s.build(env))
         except UltraSpineError as err:
-            raise fail(command, f"--policy {s.source!r}: {err}") from None
+            flag = f"--model {s.model!r}" if s.model else f"--policy {s.source!r}"
+            raise fail(command, f"{flag}: {err}") from None
     return out
 
 
@@ -197,6 +208,13 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--csv", metavar="FILE", help="write one row per controller and episode")
     p.add_argument("--plot", metavar="FILE.png", help="plot the error distributions side by side (.png, .pdf, .svg)")
     p.add_argument("--workers", type=int, default=1, help="processes to split the episodes over (default: 1)")
+    p.add_argument(
+        "--hardware",
+        default=None,
+        metavar="FILE.json",
+        help="run every episode on this robot (a hardware file) instead of the seed's draw (until the env's "
+        "hardware= option exists: ultra_spine_agents.evaluation.pinning)",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -214,9 +232,16 @@ def run(args: argparse.Namespace) -> int:
         value = getattr(args, flag)
         if value and value != "-" and not Path(value).resolve().parent.is_dir():
             raise fail(cmd, f"--{flag} {value!r}: folder {str(Path(value).parent)!r} does not exist")
-    specs = parse_controllers(cmd, args.controller, args.policy)
+    specs = parse_controllers(cmd, args.controller, args.policy, args.model)
     env_id, env_kwargs = choose_env(cmd, args, specs)
     env = make_env(cmd, env_id, env_kwargs)
+    if args.hardware:
+        from ultra_spine_env.hardware_file import load
+
+        try:
+            load(args.hardware, env.unwrapped.design)
+        except UltraSpineError as err:
+            raise fail(cmd, f"--hardware: {err}") from None
     build_controllers(cmd, specs, env)
     env.close()
 
@@ -225,7 +250,14 @@ def run(args: argparse.Namespace) -> int:
     total = args.episodes * len(specs)
     with tqdm(total=total, desc="evaluate", unit="episode", disable=args.no_progress, file=sys.stderr) as bar:
         report, evaluations = paired_report(
-            specs, env_id, args.episodes, args.seed, env_kwargs, bar.update, workers=args.workers
+            specs,
+            env_id,
+            args.episodes,
+            args.seed,
+            env_kwargs,
+            bar.update,
+            workers=args.workers,
+            hardware=args.hardware,
         )
     if args.json == "-":
         print(json.dumps(report, indent=2))

@@ -21,9 +21,9 @@ from pathlib import Path
 from ultra_spine_env.errors import UltraSpineError
 from ultra_spine_env.hardware_file import load, save
 
+from ..evaluation.pinning import PinnedHardware
 from ..identify.excite import excitation, record_dataset, run_excitation, write_commands
 from ..identify.mocap import LAB_MOCAP, NO_NOISE, MocapNoise, write_table
-from ..identify.pinning import PinnedHardware
 from .evaluate import make_env, parse_env_kwargs
 from .exits import fail
 from .hardware import describe, hardware_of

@@ -56,7 +56,7 @@ def run(args: argparse.Namespace) -> int:
         raise fail(cmd, f"--flush-every {args.flush_every} must be at least 1")
     if Path(args.out).suffix != ".rrd":
         raise fail(cmd, f"--out {args.out!r} must end in .rrd")
-    specs = parse_controllers(cmd, args.controller, args.policy)
+    specs = parse_controllers(cmd, args.controller, args.policy, args.model)
     spec = only_one(cmd, specs)
     env_id, env_kwargs = choose_env(cmd, args, specs)
     env = make_env(cmd, env_id, env_kwargs)

@@ -53,25 +53,35 @@ class ControllerSpec:
     Attributes:
         kind: "baseline" or "policy".
         source: the baseline's name (`controllers.baselines.BASELINES`) or the policy zip's path.
-        label: the name results are reported under (default: the baseline's name, or the policy's
-            folder name for `<folder>/model.zip`, else the file's stem).
+        label: the name results are reported under (default: the baseline's name, with `@<file stem>` of its
+            `model`, or the policy's folder name for `<folder>/model.zip`, else the file's stem).
+        model: a baseline's internal model, a hardware file's path (docs/lab.md; None: the nominal design).
     """
 
     kind: str
     source: str
     label: str = ""
+    model: str | None = None
 
     def __post_init__(self):
         if self.kind not in ("baseline", "policy"):
             raise ValueError(f"ControllerSpec kind must be 'baseline' or 'policy', got {self.kind!r}")
+        if self.model is not None and self.kind != "baseline":
+            raise ValueError(f"a hardware file as internal model is for a baseline, not a {self.kind}")
         if not self.label:
-            object.__setattr__(self, "label", self.source if self.kind == "baseline" else policy_label(self.source))
+            if self.kind == "baseline":
+                label = self.source if self.model is None else f"{self.source}@{Path(self.model).stem}"
+            else:
+                label = policy_label(self.source)
+            object.__setattr__(self, "label", label)
 
     @property
     def reported_source(self) -> str:
-        """The source as reports and recordings record it: a baseline's name, a shipped policy's zip
-        relative to the package (`portable_policy_path`), any other policy's path as given."""
-        return portable_policy_path(self.source) if self.kind == "policy" else self.source
+        """The source as reports and recordings record it: a baseline's name (and its model's path), a shipped
+        policy's zip relative to the package (`portable_policy_path`), any other policy's path as given."""
+        if self.kind == "policy":
+            return portable_policy_path(self.source)
+        return self.source if self.model is None else f"{self.source} (model {self.model})"
 
     def build(self, env: gym.Env):
         """The controller for `env` (a baseline for its config, or the loaded policy).
@@ -82,7 +92,7 @@ class ControllerSpec:
                 match `env`'s.
         """
         if self.kind == "baseline":
-            return make_baseline(self.source, env)
+            return make_baseline(self.source, env, self.model)
         policy = load_policy(self.source)
         model = getattr(getattr(policy, "policy", policy), "model", None)  # inside an action-mode wrapper
         expected = env.observation_space.shape
@@ -120,6 +130,22 @@ class PrivilegedSpec(ControllerSpec):
         return make_privileged(self.source, env)
 
 
+def make_env(env_id: str, env_kwargs: dict | None = None, hardware: str | None = None) -> gym.Env:
+    """`gym.make(env_id, **env_kwargs)`, every episode on the hardware file `hardware` where given (`pinning`:
+    until the env takes the option `hardware=` itself)."""
+    kwargs = dict(env_kwargs or {})
+    if hardware is None:
+        return gym.make(env_id, **kwargs)
+    from ultra_spine_env.hardware_file import load
+
+    from .pinning import make_pinned_env
+
+    env = gym.make(env_id, **kwargs)
+    spec = load(hardware, env.unwrapped.design)
+    env.close()
+    return make_pinned_env(env_id, spec, **kwargs)
+
+
 def evaluate(
     controller,
     env_id: str,
@@ -131,6 +157,7 @@ def evaluate(
     workers: int = 1,
     record_path: str | Path | None = None,
     record_every: int = 1,
+    hardware: str | None = None,
 ) -> tuple[dict[str, Any], list[EpisodeResult]]:
     """Run `episodes` paired episodes (seeds seed, seed+1, ...) and summarise them.
 
@@ -142,6 +169,7 @@ def evaluate(
         workers: processes to split the episodes over; results are the same for any number.
         record_path: write every `record_every`-th episode (from the first) to this rerun `.rrd`
             file (see `ultra_spine_env.recording.RecordRerun`); only with `workers` = 1.
+        hardware: a hardware file: every episode on that robot (`make_env`).
 
     Returns:
         (the `summarize` dict, the episodes' results in seed order).
@@ -151,9 +179,11 @@ def evaluate(
     if workers > 1:
         if not isinstance(controller, ControllerSpec):
             raise ValueError("workers > 1 needs a ControllerSpec (a controller object cannot be rebuilt elsewhere)")
-        out = evaluate_many([controller], env_id, episodes, seed, env_kwargs, progress, workers=workers)
+        out = evaluate_many(
+            [controller], env_id, episodes, seed, env_kwargs, progress, workers=workers, hardware=hardware
+        )
         return out[controller.label]
-    env = gym.make(env_id, **(env_kwargs or {}))
+    env = make_env(env_id, env_kwargs, hardware)
     if record_path is not None:
         from ultra_spine_env.recording import RecordRerun
 
@@ -182,8 +212,10 @@ def evaluate_many(
     progress: Callable[[int], None] | None = None,
     *,
     workers: int = 1,
+    hardware: str | None = None,
 ) -> dict[str, tuple[dict[str, Any], list[EpisodeResult]]]:
-    """`evaluate` every controller of `specs` on the same `episodes` seeds, over `workers` processes.
+    """`evaluate` every controller of `specs` on the same `episodes` seeds, over `workers` processes (every
+    episode on the hardware file `hardware` where given).
 
     Returns:
         {label: (summary, results in seed order)}, in the order of `specs`.
@@ -200,7 +232,7 @@ def evaluate_many(
     tasks = [(i, seed + k) for i in range(len(specs)) for k in range(episodes)]
     done: dict[tuple[int, int], EpisodeResult] = {}
     if workers == 1:
-        env = gym.make(env_id, **kwargs)
+        env = make_env(env_id, kwargs, hardware)
         try:
             for i, spec in enumerate(specs):
                 ctrl = spec.build(env)
@@ -219,7 +251,7 @@ def evaluate_many(
             max_workers=min(workers, len(tasks)),
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_worker_init,
-            initargs=(env_id, kwargs, tuple(specs)),
+            initargs=(env_id, kwargs, tuple(specs), hardware),
         )
         try:
             futures = {pool.submit(_worker_episode, i, s): (i, s) for i, s in tasks}
@@ -239,13 +271,13 @@ def evaluate_many(
 _WORKER: dict[str, Any] = {}
 
 
-def _worker_init(env_id: str, env_kwargs: dict, specs: tuple[ControllerSpec, ...]) -> None:
+def _worker_init(env_id: str, env_kwargs: dict, specs: tuple[ControllerSpec, ...], hardware: str | None = None) -> None:
     """Build the env once per worker process; controllers are built on first use."""
     if any(s.kind == "policy" for s in specs):
         import torch
 
         torch.set_num_threads(1)  # one core per worker
-    _WORKER.update(env=gym.make(env_id, **env_kwargs), specs=specs, controllers={})
+    _WORKER.update(env=make_env(env_id, env_kwargs, hardware), specs=specs, controllers={})
 
 
 def _worker_episode(index: int, seed: int) -> EpisodeResult:
@@ -344,16 +376,20 @@ def paired_report(
     progress: Callable[[int], None] | None = None,
     *,
     workers: int = 1,
+    hardware: str | None = None,
 ) -> tuple[dict[str, Any], Evaluations]:
     """`evaluate_many` and its JSON document (`evaluation_report`, with each controller's reported source and
-    the env's success thresholds).
+    the env's success thresholds, and the pinned `hardware` file where given).
 
     Returns:
         (the report, the evaluations {label: (summary, results in seed order)}).
     """
     kwargs = dict(env_kwargs or {})
-    evaluations = evaluate_many(specs, env_id, episodes, seed, kwargs, progress, workers=workers)
+    evaluations = evaluate_many(specs, env_id, episodes, seed, kwargs, progress, workers=workers, hardware=hardware)
     config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **kwargs)
     sources = {s.label: s.reported_source for s in specs}
     thresholds = (config.success_orientation, config.success_position)
-    return evaluation_report(evaluations, env_id, seed, kwargs, sources, thresholds), evaluations
+    report = evaluation_report(evaluations, env_id, seed, kwargs, sources, thresholds)
+    if hardware is not None:
+        report["hardware"] = str(hardware)
+    return report, evaluations

@@ -47,7 +47,7 @@ from .mocap import LAB_MOCAP, MocapLog, MocapNoise
 #: Defaults of the plan [s]: the whole trajectory, each hold, the shortest move.
 SECONDS, HOLD, MIN_MOVE = 30.0, 1.0, 0.8
 #: The path's reach, in units of the Bend workspace's 0.15 rad per gap, and the tension moves' sizes [rad].
-RADIUS, TENSION, COMMON, WIND = 0.55, 0.15, 0.2, 0.4
+RADIUS, TENSION, COMMON, WIND = 0.6, 0.15, 0.3, 0.5
 #: Share of the spindles' top speed a move may use at its peak.
 SPEED_SHARE = 0.9
 
@@ -247,13 +247,13 @@ def excitation(
 
     # The most holds whose moves (with a shaper's half second, if shaped) fit; then each made feasible.
     pad = 0.55 if shaped else 0.0
-    n = 3
 
-    def rough(n: int) -> float:
-        return float(timing(np.array([point(k, n) for k in range(n)])).sum() + n * (hold + pad))
+    def rough(count: int) -> float:
+        return float(timing(np.array([point(k, count) for k in range(count)])).sum() + count * (hold + pad))
 
-    while n < 500 and rough(n + 1) <= seconds:
-        n += 1
+    # The most holds whose moves fit (the time is not monotonic in n: the signs' pattern changes with it).
+    fits = [k for k in range(3, int(seconds / (hold + min_move)) + 1) if rough(k) <= seconds]
+    n = max(fits) if fits else 2
     while n >= 3:
         holds = []
         for k in range(n):
@@ -268,8 +268,11 @@ def excitation(
         plan = Excitation(holds, cyc, shapers, float(hold), tuple(design.layout.spindle_names))
         if plan.duration <= seconds:
             return plan
-        n -= 1
-    raise ValueError(f"an excitation of {seconds} s has no room for three holds of {hold} s")
+        n = max((k for k in fits if k < n), default=2)
+    raise ValueError(
+        f"an excitation of {seconds} s has no room for three holds of {hold} s and the moves between them: "
+        f"at least {rough(3):.1f} s here"
+    )
 
 
 def write_commands(plan: Excitation, path: str | Path, rate: float = 100.0) -> Path:
@@ -427,7 +430,7 @@ def record_dataset(
     import ultra_spine_env
 
     from ..evaluation.datasets import DATA_FORMATS, HardwareInfo, import_minari
-    from .pinning import PinnedHardware
+    from ..evaluation.pinning import PinnedHardware
 
     minari = import_minari()
     if data_format not in DATA_FORMATS:

@@ -25,14 +25,17 @@ position and rotation residuals each match their noise.
 
 **The intervals.** The posterior covariance is (J^T J + P)^-1 at the optimum (P the priors' precision), scaled by
 the residual's reduced chi-square where it exceeds 1 (sway left in the holds, model error); 95 % intervals are
-+-1.96 sd. A parameter is **determined** when the data shrink its prior sd at least `DETERMINED` times (3);
-the others are reported with their intervals but marked undetermined, and the directions of parameter space
-the data hardly see (`Identification.undetermined`, eigenvectors of the prior-whitened information below 1)
-are named. What no kinematic data determine: the common scale of all springs and all masses (K -> aK, m -> am
-leaves every equilibrium and every motion alone: statics and dynamics see K/m), fixed here by the priors on
-both (give the masses weighed, `Priors(mass=0.005)` and `--masses`, and the springs follow); damping and eyelet
-friction (the holds are static and the statics frictionless); the actuation delay, identified apart from the
-spindle angles' lag behind recorded commands (`estimate_delay`). A log of the top vertebra alone gives 6 of
++-1.96 sd. No kinematic data determine the common scale of all springs and all masses (K -> aK, m -> am leaves
+every equilibrium and every motion alone: statics and dynamics see K/m), so the report reparameterises
+(`Parameters.reported`): each spring as K / K_nominal over the mean mass scale (`stiffness_per_mass`, what the
+data see), each vertebra's share of the mass (`mass_share`), and the common `mass_scale`, which only the priors
+fix (or the masses weighed: `--masses`, a mass prior of 0.5 %). The hardware file holds the estimates of K and
+m themselves, whose ratios are the identified ones. A reported quantity is **determined** when the data shrink
+its prior sd at least `DETERMINED` times (3); the others keep their intervals, marked undetermined, and the
+directions of parameter space the data hardly see (`Identification.undetermined`, eigenvectors of the
+prior-whitened information below 1) are named. Also not determined: damping and eyelet friction (the holds are
+static and the statics frictionless); the actuation delay is identified apart, from the spindle angles' lag
+behind recorded commands (`estimate_delay`). A log of the top vertebra alone gives 6 of
 the 24 numbers per hold: the drum ratios are still determined, the springs and offsets of cables between
 lower vertebrae largely not (the report says which).
 
@@ -65,6 +68,8 @@ Z95 = 1.959963984540054
 #: Forward statics' tolerance in the fit [N, N m]: near a cable's slack point the residual is not smooth and Newton
 #: may stall short of the default 1e-9; 1e-7 N moves a vertebra by some 0.1 nm, far below any motion capture's noise.
 SOLVE_TOL = 1e-7
+#: The fit's stages: the priors' sd times these (module docstring of `identify`'s homotopy).
+PRIOR_HOMOTOPY = (0.2, 1.0)
 #: Floors of the white-noise estimates [m, rad] (an exact simulated log has none).
 NOISE_FLOOR = (2e-6, 1e-5)
 
@@ -146,6 +151,45 @@ class Parameters:
             source=source,
             identification=identification,
         )
+
+    #: The reported quantities' kinds (`reported`).
+    REPORTED = ("gear", "stiffness_per_mass", "rest_offset", "mass_share", "mass_scale")
+
+    def reported(self, theta: np.ndarray) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
+        """What an identification reports of theta, and d(reported)/d(theta): the drum ratio errors and rest-length
+        offsets as they are; each spring's K / K_nominal over the mean mass scale minus 1 (`stiffness_per_mass`:
+        what the data see, K/m); each vertebra's mass scale over the mean one minus 1 (`mass_share`); and the mean
+        mass scale minus 1 (`mass_scale`: the common scale of springs and masses, which no kinematic data see).
+
+        Returns:
+            (names, kinds, values (n_rep,), Jacobian (n_rep, n)).
+        """
+        sl = self.slices
+        k, mu = theta[sl["stiffness"]], theta[sl["mass"]]
+        scale = 1.0 + float(np.mean(mu))
+        n_m, n_c = self.n_m, self.n_c
+        rows_g = np.eye(self.n)[sl["gear"]]
+        rows_o = np.eye(self.n)[sl["rest_offset"]]
+        rows_k = np.zeros((n_c, self.n))
+        rows_k[:, sl["stiffness"]] = np.eye(n_c) / scale
+        rows_k[:, sl["mass"]] = -((1.0 + k) / scale**2)[:, None] / n_m
+        rows_m = np.zeros((n_m, self.n))
+        rows_m[:, sl["mass"]] = np.eye(n_m) / scale - ((1.0 + mu) / scale**2)[:, None] / n_m
+        rows_s = np.zeros((1, self.n))
+        rows_s[0, sl["mass"]] = 1.0 / n_m
+        per_mass, share = (1.0 + k) / scale - 1.0, (1.0 + mu) / scale - 1.0
+        values = np.concatenate([theta[sl["gear"]], per_mass, theta[sl["rest_offset"]], share, [scale - 1.0]])
+        names_k = [n.replace("stiffness ", "stiffness_per_mass ") for n in self.names[sl["stiffness"]]]
+        names_m = [n.replace("mass ", "mass_share ") for n in self.names[sl["mass"]]]
+        names = [*self.names[sl["gear"]], *names_k, *self.names[sl["rest_offset"]], *names_m, "mass_scale (all)"]
+        kinds = (
+            ["gear"] * len(self.wound)
+            + ["stiffness_per_mass"] * n_c
+            + ["rest_offset"] * n_c
+            + ["mass_share"] * n_m
+            + ["mass_scale"]
+        )
+        return names, kinds, values, np.vstack([rows_g, rows_k, rows_o, rows_m, rows_s])
 
     def truth(self, spec: HardwareSpec) -> np.ndarray:
         """The theta of a known hardware `spec` (to compare an identification with the robot it came from)."""
@@ -467,7 +511,7 @@ class Identification:
     def summary(self) -> dict[str, Any]:
         """A JSON-ready account (what the hardware file's `identification` holds)."""
         kinds = {}
-        for kind in Parameters.KINDS:
+        for kind in Parameters.REPORTED:
             rows = [p for p in self.parameters if p.kind == kind]
             kinds[kind] = {
                 "count": len(rows),
@@ -547,7 +591,8 @@ def identify(
     sd = params.prior_sd(priors)
     lo, hi = params.bounds()
     n_data = len(holds) * len(holds.vertebrae) * 6
-    state: dict[str, Any] = {}
+    state: dict[bytes, Any] = {}  # the equilibria of the last residual evaluations, for the Jacobian
+    prior_sd = [sd]  # the priors' sd of the current stage
 
     def full_residual(theta: np.ndarray) -> np.ndarray:
         try:
@@ -555,7 +600,7 @@ def identify(
         except ForwardStaticsError:
             return np.full(n_data + params.n, 1e6)
         state[theta.tobytes()] = poses
-        return np.concatenate([model.residual(theta, poses), theta / sd])
+        return np.concatenate([model.residual(theta, poses), theta / prior_sd[0]])
 
     def residual(x: np.ndarray) -> np.ndarray:
         return np.stack([full_residual(x[:, k]) for k in range(x.shape[1])], axis=1)
@@ -567,7 +612,7 @@ def identify(
             poses = model.poses(theta)
         model.accept(poses)
         state.clear()
-        return np.vstack([model.jacobian(theta, poses), np.diag(1.0 / sd)])
+        return np.vstack([model.jacobian(theta, poses), np.diag(1.0 / prior_sd[0])])
 
     theta = np.zeros(params.n)
     try:
@@ -577,7 +622,10 @@ def identify(
             f"log {log.source}: the nominal robot has no equilibrium at some hold's spindle angles"
         ) from None
     iterations = 0
-    for _ in range(2):  # fit, reweigh position against rotation by their residuals, fit again
+
+    def fit(theta: np.ndarray, prior_scale: float) -> tuple[np.ndarray, list]:
+        nonlocal iterations
+        prior_sd[0] = sd * prior_scale
         x, trace = mjmin.least_squares(
             theta, residual, bounds=(lo, hi), jacobian=jacobian, max_iter=max_iter, verbose=0, xtol=1e-10, gtol=1e-10
         )
@@ -588,6 +636,14 @@ def identify(
         except ForwardStaticsError:
             raise LogError(f"log {log.source}: no equilibrium of the fitted hardware at some hold") from None
         model.accept(poses)
+        return theta, poses
+
+    # A homotopy in the priors: first near the nominal robot (priors PRIOR_HOMOTOPY times as tight), then free. A
+    # fit from the nominal robot straight away can wander where a cable goes slack at every hold, its parameters
+    # lose their gradient, and Levenberg-Marquardt stops in a local minimum.
+    for scale in PRIOR_HOMOTOPY:
+        theta, poses = fit(theta, scale)
+    for _ in range(2):  # reweigh position against rotation by their residuals, fit again
         r = model.residual(theta, poses).reshape(len(holds), len(holds.vertebrae), 6)
         rms_pos = float(np.sqrt(np.mean(r[..., :3] ** 2)))
         rms_rot = float(np.sqrt(np.mean(r[..., 3:] ** 2)))
@@ -595,6 +651,8 @@ def identify(
         if np.allclose(new, model.noise, rtol=0.05):
             break
         model.set_noise(*new)
+        theta, poses = fit(theta, 1.0)
+    prior_sd[0] = sd
     J = model.jacobian(theta, poses)
     r = model.residual(theta, poses)
     P = np.diag(1.0 / sd**2)
@@ -606,7 +664,6 @@ def identify(
     chi2 = float(r @ r) / dof
     scale = max(chi2, 1.0)
     C = Hinv * scale
-    post = np.sqrt(np.diag(C))
     # What the data hardly see: the prior-whitened information's eigenvectors with eigenvalue below 1.
     Dm = np.diag(sd)
     lam, V = np.linalg.eigh(Dm @ JtJ @ Dm)
@@ -615,19 +672,23 @@ def identify(
         for i in np.argsort(lam)
         if lam[i] < 1.0
     ]
-    true_theta = params.truth(truth) if truth is not None else None
+    names, kinds, values, T = params.reported(theta)
+    C_rep = T @ C @ T.T
+    prior_rep = np.sqrt(np.diag(T @ np.diag(sd**2) @ T.T))
+    post_rep = np.sqrt(np.diag(C_rep))
+    true_rep = params.reported(params.truth(truth))[2] if truth is not None else None
     reports = [
         ParameterReport(
-            params.names[i],
-            params.kinds[i],
-            float(theta[i]),
-            float(Z95 * post[i]),
-            float(sd[i]),
-            float(post[i]),
-            bool(post[i] * DETERMINED <= sd[i]),
-            None if true_theta is None else float(true_theta[i]),
+            names[i],
+            kinds[i],
+            float(values[i]),
+            float(Z95 * post_rep[i]),
+            float(prior_rep[i]),
+            float(post_rep[i]),
+            bool(post_rep[i] * DETERMINED <= prior_rep[i]),
+            None if true_rep is None else float(true_rep[i]),
         )
-        for i in range(params.n)
+        for i in range(len(names))
     ]
     H_ = holds
     pred = model.poses(theta)

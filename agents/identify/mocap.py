@@ -206,8 +206,9 @@ def robot_comment(robot: dict[str, Any]) -> str:
     return f"# robot: spine={robot['spine']} cable_model={robot['cable_model']} layout={robot['layout']}"
 
 
-def write_table(log: MocapLog, path: str | Path | io.TextIOBase, digits: int = 9) -> None:
-    """Write `log` as a table (module docstring); to `path` whole or not at all."""
+def write_table(log: MocapLog, path: str | Path | io.TextIOBase, digits: int = 9, decimals: int | None = None) -> None:
+    """Write `log` as a table (module docstring), each value to `digits` significant digits (or, with `decimals`,
+    to that many decimal places: 6 keeps a micrometre and a microradian); to `path` whole or not at all."""
     header = ["time", *(f"spindle_{s}" for s in log.spindles)]
     if log.commands is not None:
         header += [f"command_{s}" for s in log.spindles]
@@ -222,7 +223,7 @@ def write_table(log: MocapLog, path: str | Path | io.TextIOBase, digits: int = 9
     )
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(header)
-    fmt = f"{{:.{digits}g}}"
+    fmt = f"{{:.{digits}g}}" if decimals is None else f"{{:.{decimals}f}}"
     for t in range(len(log.time)):
         row = [log.time[t], *log.phi[t]]
         if log.commands is not None:

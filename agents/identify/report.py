@@ -10,7 +10,13 @@ from ultra_spine_env.rotations import log_map
 
 from .fit import Identification
 
-UNITS = {"gear": ("%", 100.0), "stiffness": ("%", 100.0), "rest_offset": ("mm", 1e3), "mass": ("%", 100.0)}
+UNITS = {
+    "gear": ("%", 100.0),
+    "stiffness_per_mass": ("%", 100.0),
+    "rest_offset": ("mm", 1e3),
+    "mass_share": ("%", 100.0),
+    "mass_scale": ("%", 100.0),
+}
 
 
 def format_identification(ident: Identification, every: bool = False) -> str:

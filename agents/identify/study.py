@@ -35,10 +35,10 @@ from ultra_spine_env.rotations import log_map
 
 from ..controllers.baselines import make_baseline
 from ..evaluation.episodes import run_episode
+from ..evaluation.pinning import PinnedHardware
 from .excite import excitation, run_excitation
 from .fit import equilibrium_tip, identify
 from .mocap import LAB_MOCAP, MocapNoise
-from .pinning import PinnedHardware
 
 #: The hidden robots' spread (the acceptance's).
 STUDY_RANDOMIZATION = {"gear_ratio_error": 0.15, "stiffness_spread": 0.1, "mass_spread": 0.1}
