@@ -15,6 +15,14 @@ EXAMPLE = Path(__file__).resolve().parents[1] / "docs" / "examples" / "mocap_log
 SPINDLES = ("column_A", "column_B", "column_C", "column_D")
 
 
+def status(args: list[str]) -> int:
+    """The exit status of `ultra-spine ARGS` (bad input raises SystemExit(2) from the subcommand)."""
+    try:
+        return main(args)
+    except SystemExit as exc:
+        return int(exc.code)
+
+
 @pytest.fixture(scope="module")
 def recorded(tmp_path_factory):
     """A hidden robot drawn from a seed, its file, and a short excitation of it recorded with lab noise."""
@@ -41,7 +49,12 @@ def test_a_recorded_excitation_is_identified_into_a_hardware_file(recorded, tmp_
     assert json.loads(report.read_text())["kinds"]["gear"]["count"] == 16
     # the commanded speeds were recorded: the delay is identified (none here)
     assert doc["actuation_delay_s"] < 0.01
-    assert main(["evaluate", "--controller", "ik_open_loop", "--model", str(out), "--episodes", "1"]) == 0
+    # the calibrated controller on that robot, pinned for every episode
+    report = tmp_path / "eval.json"
+    args = ["evaluate", "--controller", "ik_open_loop", "--model", str(out), "--hardware", str(d / "robot.json")]
+    assert main(args + ["--episodes", "1", "--no-progress", "--json", str(report)]) == 0
+    doc = json.loads(report.read_text())
+    assert doc["hardware"] == str(d / "robot.json") and "ik_open_loop@identified" in doc["controllers"]
 
 
 def test_the_command_file_is_for_a_robot(recorded):
@@ -92,15 +105,14 @@ def test_bad_data_is_named_and_nothing_is_written(recorded, tmp_path, capsys):
 
     log = recorded / "log.csv"
     cases = {
-        "no_column": (no_column, "missing column.*v2_y"),
+        "no_column": (no_column, "lacks column.*v2_y"),
         "nan": (nan, r"NaN or infinite pose samples \(rows 40"),
         "millimetres": (millimetres, "metres"),
         "short": (short, r"hold\(s\).*at least 3"),
     }
     for name, (fn, message) in cases.items():
         bad = bad_copy(log, tmp_path / f"{name}.csv", fn)
-        assert main(["identify", str(bad), "--out", str(out)]) == 2, name
-        assert pytest.approx(0) == 0
+        assert status(["identify", str(bad), "--out", str(out)]) == 2, name
         err = capsys.readouterr().err
         assert __import__("re").search(message, err), (name, err)
         assert not out.exists()
@@ -108,22 +120,10 @@ def test_bad_data_is_named_and_nothing_is_written(recorded, tmp_path, capsys):
     bad = bad_copy(log, tmp_path / "dropout.csv", nan)
     assert main(["identify", str(bad), "--drop-nan", "--out", str(out)]) == 0 and out.exists()
     # another layout's hardware file
-    assert (
-        main(
-            [
-                "excite",
-                "--env",
-                "UltraSpine/BendTwist-v2",
-                "--hardware",
-                str(recorded / "robot.json"),
-                "--out",
-                str(tmp_path / "x.csv"),
-            ]
-        )
-        == 2
-    )
+    other = ["excite", "--env", "UltraSpine/BendTwist-v2", "--hardware", str(recorded / "robot.json")]
+    assert status(other + ["--out", str(tmp_path / "x.csv")]) == 2
     assert "layout 'columns'" in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
-    assert main(["identify", "missing.csv"]) == 2
+    assert status(["identify", "missing.csv"]) == 2
 
 
 def test_a_minari_dataset_of_the_excitation_is_identified(recorded, tmp_path):

@@ -150,10 +150,10 @@ def only_one(command: str, specs: Sequence[ControllerSpec]) -> ControllerSpec:
 
 
 def parse_controllers(
-    command: str, controllers: Sequence[str], policies: Sequence[str], model: str | None = None
+    command: str, controllers: Sequence[str], policies: Sequence[str], hardware_model: str | None = None
 ) -> list[ControllerSpec]:
     """Specs for every --policy then every --controller (comma lists split), checked, with unique labels; the
-    baselines on the hardware file `model` where given (--model)."""
+    baselines on the hardware file `hardware_model` where given (--model)."""
     specs = []
     for path in policies:
         try:
@@ -170,7 +170,7 @@ def parse_controllers(
                 raise fail(
                     command, f"--controller {name!r} is not a controller; expected one of {', '.join(BASELINES)}"
                 )
-            specs.append(ControllerSpec("baseline", name, model=model))
+            specs.append(ControllerSpec("baseline", name, model=hardware_model))
     if not specs:
         raise fail(command, "give at least one --policy PATH or --controller NAME")
     labels: dict[str, int] = {}

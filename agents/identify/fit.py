@@ -668,7 +668,7 @@ def identify(
     Dm = np.diag(sd)
     lam, V = np.linalg.eigh(Dm @ JtJ @ Dm)
     undetermined = [
-        f"{_describe_direction(Dm @ V[:, i], params)}: data information {lam[i]:.2g} of the prior's"
+        f"{_describe_direction(Dm @ V[:, i], params)}: data information {max(float(lam[i]), 0.0):.2g} of the prior's"
         for i in np.argsort(lam)
         if lam[i] < 1.0
     ]

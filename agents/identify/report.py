@@ -108,7 +108,7 @@ def plot_fit(ident: Identification, path: str | Path) -> Path:
     ax.set_xticks(x, [p.name.split(" ")[1].split("@")[0] for p in gear], rotation=90, fontsize=6)
     ax.set(ylabel="%", title="drum ratio error G / G_nominal - 1")
     ax.legend(fontsize=7)
-    fig.suptitle(f"identification of {ident.spec.source}", fontsize=9)
+    fig.suptitle(ident.spec.source or "identification", fontsize=9)
     fig.tight_layout()
     path = Path(path)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)

@@ -30,8 +30,9 @@ def design_for(env_id: str, env_kwargs: dict[str, Any] | None = None):
 
     if env_id not in ultra_spine_env.ENV_IDS:
         raise LogError(f"env id {env_id!r} is not one of {', '.join(ultra_spine_env.ENV_IDS)}")
-    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in ("hardware", "render_mode")}
-    config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **kwargs)
+    kwargs = {k: v for k, v in (env_kwargs or {}).items() if k not in ("hardware", "render_mode", "max_episode_steps")}
+    name = kwargs.pop("config", ultra_spine_env.ENV_IDS[env_id])  # an env spec's kwargs hold its config's name
+    config = load_env_config(name, **kwargs)
     return design_of(config), config
 
 

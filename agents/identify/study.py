@@ -13,8 +13,9 @@ mass spreads 0.1 by default):
 4. on 50 held-out spindle-angle sets (the nominal reachable angles of targets drawn from the Bend workspace),
    the equilibrium tip pose of the identified model and of the nominal one against the robot's (forward
    statics of each);
-5. `ik_open_loop` on the identified hardware and on the nominal design, and the oracle's reachability, on 10
-   held-out episodes of that robot (reset seeds 1000000 + 1000 r + i, the robot pinned).
+5. `ik_open_loop` on the identified hardware, on the nominal design and on the robot's true hardware (what a
+   perfect identification would give it), and the oracle's reachability, on 10 held-out episodes of that robot
+   (reset seeds 1000000 + 1000 r + i, the robot pinned).
 """
 
 from __future__ import annotations
@@ -62,6 +63,7 @@ class RobotResult:
     success_identified: list[bool]
     success_nominal: list[bool]
     oracle_reachable: list[bool]
+    success_truth: list[bool] = field(default_factory=list)
     extra: dict[str, Any] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
@@ -84,6 +86,7 @@ class RobotResult:
             },
             "ik_open_loop_identified": int(np.sum(self.success_identified)),
             "ik_open_loop_nominal": int(np.sum(self.success_nominal)),
+            "ik_open_loop_true_model": int(np.sum(self.success_truth)),
             "oracle_reachable": int(np.sum(self.oracle_reachable)),
             "episodes": len(self.oracle_reachable),
             **self.extra,
@@ -157,13 +160,14 @@ def study_robot(
     env = PinnedHardware(gym.make(env_id), truth)  # the episodes: the env's own time limit
     ctrl_i = make_baseline("ik_open_loop", env, ident.spec)
     ctrl_n = make_baseline("ik_open_loop", env)
-    ok_i, ok_n, reach = [], [], []
+    ctrl_t = make_baseline("ik_open_loop", env, truth)
+    ok_i, ok_n, ok_t, reach = [], [], [], []
     for i in range(episodes):
         s = EVAL_SEED + 1000 * r + i
         res_n = run_episode(env, ctrl_n, s)
-        res_i = run_episode(env, ctrl_i, s)
         ok_n.append(bool(res_n.success))
-        ok_i.append(bool(res_i.success))
+        ok_i.append(bool(run_episode(env, ctrl_i, s).success))
+        ok_t.append(bool(run_episode(env, ctrl_t, s).success))
         reach.append(bool(res_n.oracle.reachable))
     env.close()
     return RobotResult(
@@ -179,6 +183,7 @@ def study_robot(
         ok_i,
         ok_n,
         reach,
+        ok_t,
         {"undetermined": ident.undetermined[:3], "chi2_scale": ident.chi2_scale},
     )
 
@@ -217,6 +222,7 @@ def summarize_study(
     reach = sum(sum(r.oracle_reachable) for r in results)
     ok_i = sum(sum(r.success_identified) for r in results)
     ok_n = sum(sum(r.success_nominal) for r in results)
+    ok_t = sum(sum(r.success_truth) for r in results)
     episodes = sum(len(r.oracle_reachable) for r in results)
     return {
         "setup": {
@@ -250,7 +256,9 @@ def summarize_study(
             "oracle_reachable": reach,
             "ik_open_loop_identified": ok_i,
             "ik_open_loop_nominal": ok_n,
+            "ik_open_loop_true_model": ok_t,
             "identified_over_oracle": ok_i / reach if reach else None,
+            "true_model_over_oracle": ok_t / reach if reach else None,
             "nominal_over_oracle": ok_n / reach if reach else None,
         },
         "robots": [r.to_dict() for r in results],
@@ -261,7 +269,7 @@ def format_study(report: dict[str, Any]) -> str:
     """The study as a Markdown table per robot and the summary lines."""
     lines = [
         "| robot seed | fit [s] | holds | drum error median / max [%] | tip identified [mm, mrad] | tip nominal "
-        "[mm, mrad] | determined (covered) | ik_open_loop identified / nominal / oracle |",
+        "[mm, mrad] | determined (covered) | ik_open_loop identified / nominal / true model / oracle |",
         "|---:|---:|---:|---|---|---|---|---|",
     ]
     for r in report["robots"]:
@@ -273,7 +281,7 @@ def format_study(report: dict[str, Any]) -> str:
             f"{r['tip_error_identified']['median_mm']:.2f}, {r['tip_error_identified']['median_mrad']:.2f} | "
             f"{r['tip_error_nominal']['median_mm']:.2f}, {r['tip_error_nominal']['median_mrad']:.2f} | "
             f"{det} ({cov}) | {r['ik_open_loop_identified']} / {r['ik_open_loop_nominal']} / "
-            f"{r['oracle_reachable']} of {r['episodes']} |"
+            f"{r['ik_open_loop_true_model']} / {r['oracle_reachable']} of {r['episodes']} |"
         )
     s = report["summary"]
     lines += [
@@ -288,7 +296,8 @@ def format_study(report: dict[str, Any]) -> str:
         f"({100 * (s['coverage'] or 0):.1f} %) "
         + ", ".join(f"{k} {v['covered']}/{v['determined']}" for k, v in s["coverage_by_kind"].items()),
         f"ik_open_loop successes on {s['episodes']} held-out episodes: identified {s['ik_open_loop_identified']}, "
-        f"nominal {s['ik_open_loop_nominal']}, oracle reachable {s['oracle_reachable']} (identified / oracle "
+        f"nominal {s['ik_open_loop_nominal']}, the true hardware as its model {s['ik_open_loop_true_model']}, "
+        f"oracle reachable {s['oracle_reachable']} (identified / oracle "
         f"{100 * (s['identified_over_oracle'] or 0):.0f} %, nominal / oracle "
         f"{100 * (s['nominal_over_oracle'] or 0):.0f} %)",
         f"identification time: median {s['identification_s_median']:.1f} s, max {s['identification_s_max']:.1f} s",
