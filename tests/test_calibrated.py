@@ -89,3 +89,15 @@ def test_a_baseline_takes_a_hardware_file_and_refuses_another_robots(drawn, tmp_
     assert make_baseline("ik_open_loop", env).design is env.unwrapped.design
     with pytest.raises(ConfigError, match="layout 'columns'.*layout 'bend_twist'"):
         make_baseline("ik_open_loop", gym.make("UltraSpine/BendTwist-v2"), str(path))
+
+
+def test_the_oracle_sees_a_pinned_robots_rest_offsets(drawn):
+    from ultra_spine_agents.controllers.oracle import episode_oracle
+
+    design, spec, _ = drawn
+    plain = make_pinned_env("UltraSpine/Bend-v2", spec)
+    plain.reset(seed=5)
+    shifted = make_pinned_env("UltraSpine/Bend-v2", spec.with_changes(rest_offset=np.full(len(spec.stiffness), 2e-3)))
+    shifted.reset(seed=5)
+    a, b = episode_oracle(plain), episode_oracle(shifted)
+    assert np.max(np.abs(np.subtract(a.phi, b.phi))) > 1e-3  # 2 mm longer cables: other best angles

@@ -63,20 +63,24 @@ def episode_oracle(env: gym.Env, iterations: int = 30, spine: int = 0) -> Oracle
     fs, act = design.forward, design.actuation
     dL0_dphi = -act.X * hw.G  # (n_cables, n_spindles)
     n_move = plant.n_moving
+    # Each cable's rest-length offset [m], where the hardware has them (a pinned robot's; none drawn today).
+    offsets = getattr(plant.hardware, "rest_offset", None)
+    offset = 0.0 if offsets is None else np.asarray(offsets)[spine]
+
+    def rest(phi: np.ndarray) -> np.ndarray:
+        return act.rest_lengths(phi, hw.G) + offset
 
     def solve(phi: np.ndarray, init, weights: np.ndarray, continuation: bool = False):
         """(weighted residual, equilibrium pose) at `phi`, or (None, None) without an equilibrium near `init`."""
         try:
-            R, p = design.equilibrium(
-                phi, init=init, G=hw.G, stiffness=hw.stiffness, mass=mass, continuation=continuation
-            )
+            R, p, _ = fs.solve(rest(phi), init=init, stiffness=hw.stiffness, mass=mass, continuation=continuation)
         except ForwardStaticsError:
             return None, None
         return np.concatenate([log_map(R_t @ R[-1].T), p_t - p[-1]]) * weights, (R, p)
 
     def jacobian(phi: np.ndarray, pose, weights: np.ndarray) -> np.ndarray:
         """d(residual)/d(phi) from the forward statics' sensitivity (the rotation error's to first order)."""
-        S = fs.sensitivity(*pose, act.rest_lengths(phi, hw.G), hw.stiffness, mass)
+        S = fs.sensitivity(*pose, rest(phi), hw.stiffness, mass)
         tip = S[6 * (n_move - 1) : 6 * n_move] @ dL0_dphi  # (dp, dr) of the top vertebra per spindle
         return -np.concatenate([tip[3:], tip[:3]]) * weights[:, None]
 

@@ -112,7 +112,7 @@ def oracle_of(env: gym.Env, seed: int) -> Oracle:
     holds the episode's hardware too, so a robot pinned across episodes gets its own)."""
     u = env.unwrapped
     hw = u.plant.hardware.spine(0)
-    offset = getattr(hw, "rest_offset", None)
+    offset = getattr(u.plant.hardware, "rest_offset", None)
     hardware = (
         hw.G.tobytes(),
         hw.stiffness.tobytes(),

@@ -51,6 +51,9 @@ def pin(env: gym.Env, spec: HardwareSpec) -> tuple[np.ndarray, dict[str, Any]]:
         hw.friction[i] = spec.friction
         ph.batch.mu[ph.index] = spec.friction
     hw.G[i] = spec.G
+    if getattr(hw, "rest_offset", None) is None:  # (N, n_cables) [m], read by the oracle (until Hardware has it)
+        hw.rest_offset = np.zeros(hw.stiffness.shape)
+    hw.rest_offset[i] = spec.rest_offset
     hw.stiffness[i] = spec.stiffness
     hw.damping[i] = spec.damping
     hw.mass_scale[i] = spec.mass_scale
