@@ -56,7 +56,7 @@ def format_identification(ident: Identification, every: bool = False) -> str:
     return "\n".join(lines)
 
 
-def plot_fit(ident: Identification, path: str | Path) -> Path:
+def plot_fit(ident: Identification, path: str | Path, dpi: int = 110) -> Path:
     """The fit against the data: per hold, the top measured vertebra's measured and fitted centroid, every
     measured vertebra's position and rotation residual (against the noise of a hold's mean), and the drum ratio
     errors with their 95 % intervals (and true values, where known). Written whole or not at all."""
@@ -112,7 +112,7 @@ def plot_fit(ident: Identification, path: str | Path) -> Path:
     fig.tight_layout()
     path = Path(path)
     tmp = path.with_name(path.stem + ".tmp" + path.suffix)
-    fig.savefig(tmp, dpi=110)
+    fig.savefig(tmp, dpi=dpi)
     plt.close(fig)
     tmp.replace(path)
     return path
