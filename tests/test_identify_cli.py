@@ -124,6 +124,9 @@ def test_bad_data_is_named_and_nothing_is_written(recorded, tmp_path, capsys):
     assert status(other + ["--out", str(tmp_path / "x.csv")]) == 2
     assert "layout 'columns'" in capsys.readouterr().err and not (tmp_path / "x.csv").exists()
     assert status(["identify", "missing.csv"]) == 2
+    # a log of another robot's layout
+    assert status(["identify", str(log), "--env", "UltraSpine/BendTwist-v2", "--out", str(out)]) == 2
+    assert "recorded on layout 'columns', this env has layout 'bend_twist'" in capsys.readouterr().err
 
 
 def test_a_minari_dataset_of_the_excitation_is_identified(recorded, tmp_path):

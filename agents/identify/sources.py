@@ -67,6 +67,15 @@ def drop_nan_rows(path: str | Path) -> tuple[Path, int]:
     return clean, dropped
 
 
+def peek_robot(path: str | Path) -> dict[str, str]:
+    """The robot a table's first line names (`# robot: spine=... cable_model=... layout=...`), or {}."""
+    with Path(path).open() as f:
+        first = f.readline()
+    if not first.startswith("# robot:"):
+        return {}
+    return dict(item.split("=", 1) for item in first[len("# robot:") :].split() if "=" in item)
+
+
 def read_log(
     data: str,
     env_id: str | None = None,
@@ -86,10 +95,13 @@ def read_log(
     if path.is_file():
         env_id = env_id or "UltraSpine/Bend-v2"
         design, _ = design_for(env_id, env_kwargs)
+        named = MocapLog(
+            np.zeros(0), np.zeros((0, 0)), (), np.zeros((0, 0, 7)), robot=peek_robot(path), source=str(path)
+        )
+        check_robot(named, robot_identity(design))  # another robot's log: named before its columns are
         log = read_table(
             path, tuple(design.layout.spindle_names), design.spine_cfg.n_vertebrae, design.actuation.travel
         )
-        check_robot(log, robot_identity(design))
         return log, design, env_id, dict(env_kwargs or {})
     return _read_minari(data, env_id, env_kwargs, episode)
 
