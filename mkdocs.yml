@@ -75,6 +75,7 @@ nav:
       - Evaluation and recordings: evaluation.md
       - Datasets: datasets.md
       - Faults: faults.md
+      - A robot on the bench: lab.md
       - Benchmarks: benchmarks.md
   - Design:
       - The robot and the model: design.md
@@ -108,6 +109,7 @@ nav:
       - Evaluation: reference/evaluation.md
       - Paper: reference/paper.md
       - Design study: reference/design.md
+      - Identification: reference/identify.md
       - Benchmarks: reference/benchmarks.md
       - Command line: reference/cli.md
       - Errors and exit statuses: reference/errors.md

@@ -20,15 +20,15 @@ def datasets_path(tmp_path, monkeypatch):
 
 
 def test_dataset_ids():
-    assert dataset_id(ENV, "ik_feedback") == "ultra-spine/bend-v2-ik_feedback-v0"
-    assert dataset_id("UltraSpine/BendTwist-v3", "ppo_bend s0", 3) == "ultra-spine/bend_twist-v2-ppo_bend_s0-v3"
+    assert dataset_id(ENV, "ik_feedback") == "ultra-spine/bend-v3-ik_feedback-v0"
+    assert dataset_id("UltraSpine/BendTwist-v3", "ppo_bend s0", 3) == "ultra-spine/bend_twist-v3-ppo_bend_s0-v3"
     with pytest.raises(ValueError, match="Name-vN"):
         dataset_id("Bend", "ik_feedback")
 
 
 def test_a_small_dataset_loads_and_its_episodes_replay(datasets_path):
     summary = write_dataset(ControllerSpec("baseline", "ik_open_loop"), ENV, 3, seed=40, env_kwargs=KWARGS)
-    assert summary.dataset_id == "ultra-spine/bend-v2-ik_open_loop-v0"
+    assert summary.dataset_id == "ultra-spine/bend-v3-ik_open_loop-v0"
     assert (summary.episodes, summary.steps) == (3, 36)
     data = minari.load_dataset(summary.dataset_id)
     assert (data.total_episodes, data.total_steps) == (3, 36)
@@ -46,6 +46,8 @@ def test_a_small_dataset_loads_and_its_episodes_replay(datasets_path):
         assert np.all(ep.infos["hardware_gear_ratios"] == ep.infos["hardware_gear_ratios"][0])  # per episode
         assert np.abs(ep.infos["hardware_gear_ratio_error"]).max() <= 0.15
         assert ep.infos["tip_orientation_error"].shape == (13,)
+        assert ep.infos["hardware_rest_offset"].shape == (13, 32) and not ep.infos["hardware_rest_offset"].any()
+        assert ep.infos["hardware_actuation_delay"].shape == (13,)
         ratios.append(ep.infos["hardware_gear_ratios"][0])
         obs, info = env.reset(seed=seed)  # the same seed: the same first observation and hardware
         np.testing.assert_array_equal(obs, ep.observations[0])

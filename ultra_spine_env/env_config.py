@@ -148,6 +148,12 @@ class EnvConfig:
         "(ultra_spine_env.sensors; exact by default)",
         default=Sensors(),
     )
+    hardware: Any = spec(
+        "one robot's hardware, pinned across episodes: a hardware file's path (docs/lab.md), its document, a "
+        "HardwareSpec or a Hardware; its drums, springs, rest-length offsets, masses, eyelet friction and delay "
+        "replace the drawn ones (none: every episode draws its own)",
+        default=None,
+    )
     faults: str | None = spec(
         "the fault preset the config was loaded with (configs/faults/<name>.yaml, laid under the keys given; "
         "none: no preset)",
@@ -170,10 +176,13 @@ class EnvConfig:
 
 
 def deep_merge(base: Mapping[str, Any], overrides: Mapping[str, Any]) -> dict:
-    """`base` with `overrides` laid over it: mappings merge key by key, anything else (lists too) replaces."""
+    """`base` with `overrides` laid over it: mappings merge key by key, a config dataclass becomes its mapping,
+    anything else (lists too, and the value of `hardware`: a robot, taken whole) replaces."""
     out = dict(base)
     for key, value in overrides.items():
-        if isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
+        if key == "hardware":
+            out[key] = value
+        elif isinstance(value, Mapping) and isinstance(out.get(key), Mapping):
             out[key] = deep_merge(out[key], value)
         elif dataclasses.is_dataclass(value):
             out[key] = dataclasses.asdict(value)

@@ -10,6 +10,7 @@ and place a spine at rest through `start_state`; neither reads the other.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -30,6 +31,8 @@ class Hardware:
         mass_scale: each moving vertebra's mass and inertia over the config's (N, n_moving).
         friction: each eyelet's friction coefficient (N, n_eyelets) (none modelled: n_eyelets 0).
         delay: each spine's actuation delay (N,) [s] (the config's, plus the drawn part).
+        rest_offset: each cable's rest length minus the nominal one at the same spindle angles (N, n_cables) [m]
+            (0 unless a pinned robot's file gives them: the randomisation draws none).
     """
 
     G: np.ndarray
@@ -38,6 +41,7 @@ class Hardware:
     mass_scale: np.ndarray
     friction: np.ndarray | None = None
     delay: np.ndarray | None = None
+    rest_offset: np.ndarray | None = None
 
     @classmethod
     def nominal(cls, design: SpineDesign, n: int, friction: float = 0.0, n_eyelets: int = 0, delay: float = 0.0):
@@ -52,14 +56,16 @@ class Hardware:
             np.ones((n, cfg.n_vertebrae - 1)),
             np.full((n, n_eyelets), float(friction)),
             np.full(n, float(delay)),
+            np.zeros((n, n_c)),
         )
 
     def spine(self, i: int) -> Hardware:
-        """Spine i's hardware, unbatched (G (n_cables, n_spindles), stiffness and damping (n_cables,), mass_scale
-        (n_moving,), friction (n_eyelets,), delay ()), as views."""
+        """Spine i's hardware, unbatched (G (n_cables, n_spindles), stiffness, damping and rest_offset (n_cables,),
+        mass_scale (n_moving,), friction (n_eyelets,), delay ()), as views."""
         friction = None if self.friction is None else self.friction[i]
         delay = None if self.delay is None else self.delay[i]
-        return Hardware(self.G[i], self.stiffness[i], self.damping[i], self.mass_scale[i], friction, delay)
+        offset = None if self.rest_offset is None else self.rest_offset[i]
+        return Hardware(self.G[i], self.stiffness[i], self.damping[i], self.mass_scale[i], friction, delay, offset)
 
     def set_spine(self, i: int, spine: Hardware) -> None:
         """Write one spine's hardware (`spine`, unbatched) into row i."""
@@ -73,6 +79,8 @@ class Hardware:
             self.friction[i] = spine.friction
         if self.delay is not None and spine.delay is not None:
             self.delay[i] = spine.delay
+        if self.rest_offset is not None:
+            self.rest_offset[i] = 0.0 if spine.rest_offset is None else spine.rest_offset
 
 
 def nominal_stiffness(design: SpineDesign) -> np.ndarray:
@@ -108,7 +116,26 @@ def draw(
     mass_scale = spread(1.0, r.mass_spread, n_move)
     mu = spread(friction, r.eyelet_friction_spread, n_eyelets) if n_eyelets else np.zeros(0)
     extra = rng.uniform(0.0, r.actuation_delay) if r.actuation_delay else 0.0
-    return Hardware(G_hw.copy(), stiffness, damping, mass_scale, mu, np.asarray(delay + extra))
+    return Hardware(G_hw.copy(), stiffness, damping, mass_scale, mu, np.asarray(delay + extra), np.zeros(n_c))
+
+
+def pin(drawn: Hardware, pinned: Any) -> Hardware:
+    """One spine's hardware for an episode of a pinned robot (`hardware_file.HardwareSpec`): its drums, springs,
+    damping, masses, rest-length offsets, delay and (where the env models eyelets) eyelet friction replace the
+    drawn ones (`draw` still ran, so the seed's other draws, the targets and the sensors' noise, are as without
+    the pin)."""
+    friction = drawn.friction
+    if np.size(pinned.friction):
+        friction = np.array(pinned.friction, dtype=float)
+    return Hardware(
+        pinned.G.copy(),
+        pinned.stiffness.copy(),
+        pinned.damping.copy(),
+        pinned.mass_scale.copy(),
+        friction,
+        np.asarray(float(pinned.delay)),
+        pinned.rest_offset.copy(),
+    )
 
 
 def start_state(
@@ -128,6 +155,8 @@ def start_state(
         phi = d.actuation.fit_angles(sol.rest_lengths)
         init = (sol.R, sol.p)
     rest = d.actuation.rest_lengths(phi, hardware.G)
+    if hardware.rest_offset is not None:
+        rest = rest + hardware.rest_offset
     if start is None and not varies:
         return phi, rest, init
     mass = d.spine_cfg.vertebra_masses() * hardware.mass_scale

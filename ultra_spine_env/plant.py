@@ -21,7 +21,9 @@ import numpy as np
 
 from .design import SpineDesign
 from .env_config import EnvConfig, Randomization
-from .hardware import Hardware, draw, start_state
+from .errors import ConfigError
+from .hardware import Hardware, draw, pin, start_state
+from .hardware_file import resolve as resolve_hardware
 from .motor import Drive
 from .physics import SpineBatch, SpinePhysics
 
@@ -160,6 +162,15 @@ class MujocoPlant:
         self.friction = cfg.eyelet_friction
         b0 = self.batches[0]
         self.n_eyelets = b0.n_eyelets
+        #: The robot pinned across episodes (`hardware_file.HardwareSpec`), or None: each episode draws its own.
+        self.pinned = pinned = resolve_hardware(config.hardware, design)
+        if pinned is not None and np.size(pinned.friction) and np.size(pinned.friction) != self.n_eyelets:
+            raise ConfigError(
+                f"hardware gives {np.size(pinned.friction)} eyelet friction coefficients, the env models "
+                f"{self.n_eyelets} eyelets: make it with eyelet_friction > 0 (routed cables)",
+                key="hardware",
+            )
+        pinned_delay = 0.0 if pinned is None else pinned.delay
         self.hardware = Hardware.nominal(design, N, self.friction, self.n_eyelets, delay)
         self.motor = design.layout.motor
         self.delay_s = delay
@@ -182,8 +193,9 @@ class MujocoPlant:
             self.drives.append(drive)
         # The actuation delay of each spine [timesteps] and the commands [rad/s] of the periods it reaches back.
         self.delay = np.full(N, int(round(delay / self.h)))
-        self._delayed = bool(delay) or bool(randomization.actuation_delay)
-        most = int(round((delay + randomization.actuation_delay) / self.h)) // self.n_substeps + 2
+        self._delayed = bool(delay) or bool(randomization.actuation_delay) or bool(pinned_delay)
+        longest = max(delay + randomization.actuation_delay, pinned_delay)
+        most = int(round(longest / self.h)) // self.n_substeps + 2
         self._history = np.zeros((most, N, s)) if self._delayed else None
         self._one = len(self.batches) == 1
         if self._one:  # the readings are views of the one model's data (MuJoCo's arrays never move)
@@ -215,18 +227,20 @@ class MujocoPlant:
         least-squares spindle angles of the pose family pose `start` (theta_x, theta_y, psi) [rad per gap]."""
         d, r, hw = self.design, self.randomization, self.hardware
         spine = draw(d, r, rng, self.friction, self.n_eyelets, self.delay_s)
+        if self.pinned is not None:
+            spine = pin(spine, self.pinned)
         hw.set_spine(i, spine)
         ph = self._physics[i]
         ph.set_cable_stiffness(spine.stiffness)
         ph.set_cable_damping(spine.damping)
         ph.set_vertebra_masses(spine.mass_scale)
-        if self.n_eyelets and r.eyelet_friction_spread:
+        if self.n_eyelets and (r.eyelet_friction_spread or self.pinned is not None):
             ph.batch.mu[ph.index] = spine.friction
         if self._delayed:
             self.delay[i] = int(round(float(spine.delay) / self.h))
             self._history[:, i] = 0.0  # the commands before the episode: none
         ph.reset(forward=False)  # set_vertebra_poses below runs the forward pass
-        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies)
+        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies or self.pinned is not None)
         self.phi[i] = phi
         self.at_limit = self.at_limit.copy()  # not the array of the last step's reading
         self.action = self.action.copy()

@@ -27,7 +27,8 @@ import numpy as np
 
 from .design import SpineDesign
 from .env_config import EnvConfig
-from .hardware import Hardware, draw, start_state
+from .hardware import Hardware, draw, pin, start_state
+from .hardware_file import resolve as resolve_hardware
 from .model import build_model
 from .physics import MAX_VALUE
 from .plant import PlantReading, substeps
@@ -97,10 +98,17 @@ class WarpPlant:
         self._at_limit = xp.zeros((N, n_s), bool)
         self.action = xp.zeros((N, n_s))  # the last action taken [-] (zeros after a reset)
         self._cubic = config.action_curve == "cubic"
+        #: The robot pinned across episodes (`hardware_file.HardwareSpec`), or None: each episode draws its own.
+        self.pinned = pinned = resolve_hardware(config.hardware, design)
+        if pinned is not None and np.size(pinned.friction) and np.any(pinned.friction > 0):
+            raise ValueError(
+                "backend='warp' has no eyelet friction: the pinned hardware's eyelet_friction must be empty"
+            )
+        pinned_delay = 0.0 if pinned is None else pinned.delay
         # The actuation delay [timesteps] per world and the commands of the periods it reaches back.
-        self._delayed = bool(self.delay_s) or bool(r.actuation_delay)
+        self._delayed = bool(self.delay_s) or bool(r.actuation_delay) or bool(pinned_delay)
         self.delay = np.full(N, int(round(self.delay_s / h)))
-        most = int(round((self.delay_s + r.actuation_delay) / h)) // self.n_substeps + 2
+        most = int(round(max(self.delay_s + r.actuation_delay, pinned_delay) / h)) // self.n_substeps + 2
         self._history = xp.zeros((most, N, n_s)) if self._delayed else None
         self._rows = xp.arange(N)
         self._periods = xp.asarray(self.delay // self.n_substeps)
@@ -123,7 +131,9 @@ class WarpPlant:
         the start pose `start` [rad per gap]), computed on the host; `resets_done` writes it into world i."""
         d, r, st = self.design, self.randomization, self._staged
         spine = draw(d, r, rng, 0.0, 0, self.delay_s)
-        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies)
+        if self.pinned is not None:
+            spine = pin(spine, self.pinned)
+        phi, rest, (R, p) = start_state(d, spine, start, r.hardware_varies or self.pinned is not None)
         st["qpos"][i, :, :3] = p[1:]
         st["qpos"][i, :, 3:] = [mat_to_quat(Ri) for Ri in R[1:]]
         st["rest"][i], st["phi"][i] = rest, phi

@@ -2,7 +2,7 @@
 
     ultra-spine dataset --controller ik_feedback --episodes 100 \\
         --env-kwargs '{"randomization": {"gear_ratio_error": 0.15}}'
-    python -c "import minari; print(minari.load_dataset('ultra-spine/bend-v2-ik_feedback-v0'))"
+    python -c "import minari; print(minari.load_dataset('ultra-spine/bend-v3-ik_feedback-v0'))"
 
 --controller also takes a privileged controller (oracle_feedback, which reads the drawn hardware). Episode i
 is reset with seed + i (default seed 0: the evaluation's held-out episodes start at 990000 and
@@ -49,7 +49,7 @@ def run(args: argparse.Namespace) -> int:
     cmd = "dataset"
     if args.episodes < 1:
         raise fail(cmd, f"--episodes {args.episodes} must be at least 1")
-    specs = parse_controllers(cmd, args.controller, args.policy)
+    specs = parse_controllers(cmd, args.controller, args.policy, args.model)
     controller = only_one(cmd, specs)
     if args.path:
         os.environ["MINARI_DATASETS_PATH"] = os.path.abspath(args.path)
