@@ -1,4 +1,4 @@
-UltraSpine/Bend-v2:
+UltraSpine/Bend-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 3800000

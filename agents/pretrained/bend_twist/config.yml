@@ -1,4 +1,4 @@
-UltraSpine/BendTwist-v2:
+UltraSpine/BendTwist-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 1500000

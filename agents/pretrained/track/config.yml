@@ -1,4 +1,4 @@
-UltraSpine/Track-v2:
+UltraSpine/Track-v3:
   algo: ppo
   policy: MlpPolicy
   n_timesteps: 2000000
