@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 import ultra_spine_env  # noqa: F401
-from ultra_spine_agents.controllers.baselines import BASELINES, IKFeedback, IKOpenLoop, make_baseline
+from ultra_spine_agents.controllers.baselines import IKFeedback, IKOpenLoop
+from ultra_spine_agents.controllers.registry import BASELINES, make_baseline
 from ultra_spine_agents.evaluation.episodes import run_episode
 from ultra_spine_agents.evaluation.paired import evaluate
 from ultra_spine_env.rotations import log_map

@@ -5,8 +5,8 @@ import numpy as np
 import pytest
 
 import ultra_spine_env  # noqa: F401
-from ultra_spine_agents.controllers.baselines import make_baseline
 from ultra_spine_agents.controllers.calibrated import CalibratedDesign
+from ultra_spine_agents.controllers.registry import make_baseline
 from ultra_spine_agents.identify.fit import equilibrium_tip
 from ultra_spine_env.errors import ConfigError
 from ultra_spine_env.hardware_file import HardwareSpec, pinned_kwargs, save

@@ -243,7 +243,7 @@ def test_precision_term_known_answer():
 
 
 def test_precision_worst_term_pays_for_the_worse_error_in_threshold_units():
-    from ultra_spine_agents.controllers.baselines import make_baseline
+    from ultra_spine_agents.controllers.registry import make_baseline
 
     kw = {"reward": {"precision_worst": 2.0}, "randomization": {"gear_ratio_error": 0.15}}
     env = gym.make("UltraSpine/Bend-v3", **kw)

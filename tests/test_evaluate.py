@@ -17,8 +17,8 @@ from conftest import scaled_timeout
 
 import ultra_spine_env  # noqa: F401
 from ultra_spine_agents.cli.main import main
-from ultra_spine_agents.controllers.baselines import make_baseline
 from ultra_spine_agents.controllers.policy import load_policy, policy_label
+from ultra_spine_agents.controllers.registry import make_baseline
 from ultra_spine_agents.evaluation.episodes import EpisodeResult, summarize
 from ultra_spine_agents.evaluation.paired import ControllerSpec, evaluate, evaluate_many
 

@@ -7,7 +7,7 @@ import pytest
 import yaml
 
 import ultra_spine_env  # noqa: F401
-from ultra_spine_agents.controllers.baselines import make_baseline
+from ultra_spine_agents.controllers.registry import make_baseline
 from ultra_spine_agents.evaluation.episodes import run_episode, summarize
 from ultra_spine_env.config import resolve_config
 

@@ -21,7 +21,7 @@ from rerun.chunk import RrdReader
 
 import ultra_spine_env  # noqa: F401
 from ultra_spine_agents.cli.main import main
-from ultra_spine_agents.controllers.baselines import make_baseline
+from ultra_spine_agents.controllers.registry import make_baseline
 from ultra_spine_agents.evaluation.episodes import run_episode
 from ultra_spine_agents.runs import PRETRAINED_DIR
 from ultra_spine_env.recording import RecordRerun, SpineDrawing, recover_recording, tension_colors

@@ -100,7 +100,7 @@ def test_vector_track_env_follows_the_same_references():
 def test_tracking_evaluation_reports_errors_along_the_run():
     import math
 
-    from ultra_spine_agents.controllers.baselines import make_baseline
+    from ultra_spine_agents.controllers.registry import make_baseline
     from ultra_spine_agents.evaluation.paired import ControllerSpec, evaluate_many
 
     kwargs = {"max_episode_steps": 40}

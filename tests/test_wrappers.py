@@ -4,7 +4,7 @@ import yaml
 
 import ultra_spine_env  # noqa: F401
 from ultra_spine_agents.controllers.action_modes import OffsetController, SpindleOffsetAction
-from ultra_spine_agents.controllers.baselines import make_baseline
+from ultra_spine_agents.controllers.registry import make_baseline
 
 
 def test_zero_offset_is_the_open_loop_baseline():

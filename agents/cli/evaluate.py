@@ -26,8 +26,8 @@ from ultra_spine_env import ENV_IDS, env_id_error
 from ultra_spine_env.config import did_you_mean
 from ultra_spine_env.errors import CheckpointError, UltraSpineError
 
-from ..controllers.baselines import BASELINES
 from ..controllers.privileged import PRIVILEGED
+from ..controllers.registry import BASELINES
 from ..evaluation.paired import (
     DEFAULT_ENV_ID,
     EVAL_SEED,

@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from ultra_spine_env.design import CORRECTION_CUTOFF, CORRECTION_POSITION_WEIGHT, SpineDesign, truncated_pinv
@@ -137,6 +136,10 @@ class _Baseline:
         """Forget every episode's internal state."""
         self._state.clear()
 
+    def forget(self, index: int) -> None:
+        """Forget episode `index`'s internal state (its episode starts anew)."""
+        self._state.pop(index, None)
+
     def _drive(self, phi_cmd: np.ndarray, phi: np.ndarray) -> np.ndarray:
         """Full-speed drive toward `phi_cmd` [rad]: the speed command that gets there this step or saturates
         (through the env's `action_curve`: the cube root of the speed's share for a cubic one)."""
@@ -160,7 +163,7 @@ class _Baseline:
         if episode_start is not None:
             for i, start in enumerate(np.atleast_1d(episode_start)):
                 if start:
-                    self._state.pop(i, None)
+                    self.forget(i)
         actions = np.stack([self.act(o, i) for i, o in enumerate(batch)])
         return (actions[0] if single else actions), None
 
@@ -283,8 +286,9 @@ class IKFeedback(_Baseline):
         travel = self.design.actuation.travel
         return np.clip(command, travel[:, 0], travel[:, 1])
 
-    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
-        return self._drive(self.command(obs, index), obs[self.layout.spindles])
+    def act(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
+        """Speed shares toward `command` (with `extra` [rad], a learned residual's offset, added)."""
+        return self._drive(self.command(obs, index, extra), obs[self.layout.spindles])
 
 
 def zv_shaper(modes: list[tuple[float, float]], dt: float) -> list[tuple[float, float]]:
@@ -440,16 +444,3 @@ class IKAdaptive(_Baseline):
             oldest = hist[-2 - k] if k + 2 <= len(hist) else older
             c += amplitude * ((1.0 - f) * older + f * oldest)
         return self._drive(c, phi)
-
-
-BASELINES = {"ik_open_loop": IKOpenLoop, "ik_feedback": IKFeedback, "ik_adaptive": IKAdaptive, "zero": ZeroController}
-
-
-def make_baseline(name: str, env: gym.Env, model: ModelSource = None) -> _Baseline:
-    """The baseline called `name` for `env`: on the env's nominal design, or on the hardware `model` (a hardware
-    file's path, a `HardwareSpec` or a `CalibratedDesign`: `internal_model`)."""
-    try:
-        cls = BASELINES[name]
-    except KeyError:
-        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(BASELINES)}") from None
-    return cls.from_env(env, model)

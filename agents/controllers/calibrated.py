@@ -18,7 +18,7 @@ file, `ultra_spine_env.hardware_file`) in place of the nominal one.
   oracle's 36 %);
 - `sway_modes`: the modes of the identified springs, masses and damping.
 
-The controllers take it through `model=` (`baselines.make_baseline(name, env, model="robot.json")`).
+The controllers take it through `model=` (`registry.make_baseline(name, env, model="robot.json")`).
 """
 
 from __future__ import annotations

@@ -9,6 +9,10 @@ batch's row i) and, at the first action of an episode, reads that spine's hardwa
   static spindle angles of the drawn hardware, `controllers.oracle.episode_oracle`) instead of the nominal
   model's: a full-speed drive to them, the sway damping of `ik_feedback`, and by default no integral
   correction (`gain` 0: the oracle angles are already the hardware's best).
+- `OracleFiltered` (``oracle_filtered``): `ik_filtered`'s law (the delay predictor, the filtered tip error)
+  around the oracle angles, with the episode's true actuation delay read from the hardware: the expert of the
+  lab's robot (`faults="lab"`), whose delay and sensors `oracle_feedback` meets as `ik_feedback` does. Its
+  integral correction is kept (gain 1.5 [1/s]): with eyelet friction the frictionless oracle angles are off.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from ultra_spine_env.errors import ForwardStaticsError
 from ultra_spine_env.observation import ObservationStructure
 
 from .baselines import IKFeedback
+from .filtered import IKFiltered
 from .oracle import episode_oracle
 
 
@@ -88,18 +93,40 @@ class OracleFeedback(IKFeedback):
             self._jac_cache[key] = cached
         return cached
 
-    def act(self, obs: np.ndarray, index: int) -> np.ndarray:
+    def act(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
         if index not in self._state:  # the episode's first action (predict forgets an index at its start)
             self._oracle_phi[index] = self.episode_angles(index)
         self._current = self._oracle_phi.get(index)
         try:
-            return super().act(obs, index)
+            return super().act(obs, index, extra)
         finally:
             self._current = None
 
 
+class OracleFiltered(OracleFeedback, IKFiltered):
+    """`ik_filtered` around the episode's oracle angles, knowing the episode's actuation delay (module docstring).
+
+    Args:
+        design, structure, control_dt, env: as `OracleFeedback`'s.
+        gain: the integral correction's gain [1/s] (default `ik_filtered`'s 1.5).
+        **kwargs: `IKFiltered`'s other settings (filter_s [s], sway_damping [s], spindle_gain, ...).
+    """
+
+    name = "oracle_filtered"
+
+    def __init__(self, design, structure, control_dt, env=None, gain: float = 1.5, **kwargs: Any):
+        super().__init__(design, structure, control_dt, env=env, gain=gain, **kwargs)
+
+    def act(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
+        if index not in self._predictors and self.env is not None:  # the episode's first action: its true delay
+            delay = self.env.plant.hardware.spine(index).delay
+            self.known_delay = 0 if delay is None else int(round(float(delay) / self.design.timestep))
+            self.known_delay = min(self.known_delay, self.delay_bound)
+        return super().act(obs, index, extra)
+
+
 #: The privileged controllers by name.
-PRIVILEGED = {"oracle_feedback": OracleFeedback}
+PRIVILEGED = {"oracle_feedback": OracleFeedback, "oracle_filtered": OracleFiltered}
 
 
 def make_privileged(name: str, env: gym.Env | gym.vector.VectorEnv, **kwargs: Any) -> OracleFeedback:

@@ -20,7 +20,6 @@ import ultra_spine_env  # noqa: F401  (registers the ids)
 from ultra_spine_env.env_config import EnvConfig, deep_merge, load_env_config
 from ultra_spine_env.errors import CheckpointError
 
-from ..controllers.baselines import make_baseline
 from ..controllers.policy import (
     PolicyEnv,
     check_policy_env,
@@ -31,6 +30,7 @@ from ..controllers.policy import (
     trained_action_curve,
 )
 from ..controllers.privileged import PRIVILEGED, make_privileged
+from ..controllers.registry import make_baseline
 from ..runs import RunFolder, model_files, portable_policy_path
 from .episodes import EpisodeResult, Evaluations, run_episode, summarize
 from .reports import evaluation_report
@@ -52,7 +52,7 @@ class ControllerSpec:
 
     Attributes:
         kind: "baseline" or "policy".
-        source: the baseline's name (`controllers.baselines.BASELINES`) or the policy zip's path.
+        source: the baseline's name (`controllers.registry.BASELINES`) or the policy zip's path.
         label: the name results are reported under (default: the baseline's name, with `@<file stem>` of its
             `model`, or the policy's folder name for `<folder>/model.zip`, else the file's stem).
         model: a baseline's internal model, a hardware file's path (docs/lab.md; None: the nominal design).

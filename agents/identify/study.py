@@ -34,7 +34,7 @@ from ultra_spine_env.errors import ForwardStaticsError
 from ultra_spine_env.hardware_file import HardwareSpec, pinned_kwargs
 from ultra_spine_env.rotations import log_map
 
-from ..controllers.baselines import make_baseline
+from ..controllers.registry import make_baseline
 from ..evaluation.episodes import run_episode
 from .excite import excitation, run_excitation
 from .fit import equilibrium_tip, identify

@@ -138,7 +138,7 @@ def reachable_collides(design: SpineDesign, theta_max: float = THETA_MAX) -> lis
 def open_loop_errors(layout: str, theta_max: float = THETA_MAX, spine: str = "paper") -> list[dict]:
     """`ik_open_loop`'s final tip errors at `corner_poses` in Bend's env of `layout`, exact hardware (no
     randomisation), from the upright start: orientation [rad] and position [m] after the episode (5 s)."""
-    from ..controllers.baselines import make_baseline
+    from ..controllers.registry import make_baseline
 
     env = gym.make(ENV_ID, layout=layout, spine=spine)
     out = []

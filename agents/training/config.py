@@ -119,8 +119,9 @@ class TrainConfig:
     checkpoint_freq: int = spec("env steps between checkpoints", lo=1, hi=1e9, default=10000)
     final_eval_episodes: int = spec("episodes of the final paired evaluation (0: none)", lo=0, hi=100000, default=50)
     action_mode: str = spec(
-        "what the policy's action is: the env's spindle speeds, a spindle angle offset around the "
-        "target's nominal angles, or a residual on ik_feedback's command (ultra_spine_agents.controllers.action_modes)",
+        "what the policy's action is: the env's spindle speeds, a spindle angle offset around the target's "
+        "nominal angles, or a residual on ik_feedback's (feedback_offset) or ik_filtered's (filtered_offset) "
+        "command (ultra_spine_agents.controllers.action_modes)",
         choices=ACTION_MODES,
         default="speed",
     )
@@ -339,8 +340,8 @@ def _check_teacher(teacher: str) -> None:
     Raises:
         ConfigError: none of these (key distill.teacher).
     """
-    from ..controllers.baselines import BASELINES
     from ..controllers.privileged import PRIVILEGED
+    from ..controllers.registry import BASELINES
     from ..runs import resolve_policy
 
     if teacher in PRIVILEGED or teacher in BASELINES:

@@ -35,8 +35,8 @@ import ultra_spine_env
 from ultra_spine_env.errors import ConfigError
 from ultra_spine_env.observation import ObservationStructure
 
-from ..controllers.baselines import BASELINES, make_baseline
 from ..controllers.privileged import PRIVILEGED, make_privileged
+from ..controllers.registry import BASELINES, make_baseline
 from ..runs import RunFolder
 from .callbacks import VALIDATION_SEED
 from .config import TrainConfig, load_train_config

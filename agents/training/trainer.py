@@ -36,8 +36,8 @@ import ultra_spine_env
 from ultra_spine_env.errors import CheckpointError
 
 from ..algorithms import algo_class, update_threads
-from ..controllers.baselines import make_baseline
 from ..controllers.policy import load_policy
+from ..controllers.registry import make_baseline
 from ..evaluation.paired import evaluate
 from ..evaluation.reports import oracle_summary
 from ..evaluation.significance import paired_successes
