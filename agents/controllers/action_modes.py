@@ -5,8 +5,10 @@
 a * max_offset [rad], around the target's nominal angles phi* (observed); the wrapper drives the spindles
 there at full speed with the env's own speed actions. The policy then learns only the compensation of
 the mismatch, not how to drive a spindle. `FeedbackOffsetAction` (`action_mode: feedback_offset`): the
-same correction added to `ik_feedback`'s command. `OffsetController` and `FeedbackOffsetController` turn
-a policy trained so into a controller of the plain env (for evaluation and recording).
+same correction added to `ik_feedback`'s command; with `action_mode: filtered_offset` to `ik_filtered`'s
+(its delay predictor drives the spindles toward it: the residual of the lab's robot, `faults="lab"`).
+`OffsetController` and `FeedbackOffsetController` turn a policy trained so into a controller of the plain
+env (for evaluation and recording).
 """
 
 from __future__ import annotations
@@ -19,9 +21,12 @@ import numpy as np
 from ultra_spine_env.env_config import EnvConfig
 
 from .baselines import IKFeedback, ObsLayout
+from .filtered import IKFiltered
 
 #: What a policy's action can be: the env's spindle speeds, or an angle offset (the classes here).
-ACTION_MODES = ("speed", "offset", "feedback_offset")
+ACTION_MODES = ("speed", "offset", "feedback_offset", "filtered_offset")
+#: The residual modes and the baseline whose command each one's offset is added to.
+RESIDUAL_BASES: dict[str, type[IKFeedback]] = {"feedback_offset": IKFeedback, "filtered_offset": IKFiltered}
 #: Largest spindle angle correction [rad] of `SpindleOffsetAction` by default.
 MAX_OFFSET = 0.3
 
@@ -71,12 +76,13 @@ class SpindleOffsetAction(_AngleAction):
 
 
 class FeedbackOffsetAction(_AngleAction):
-    """Action a in [-1, 1]^4: a residual on `ik_feedback`. The spindles are driven toward the
-    feedback baseline's command plus a * max_offset [rad]; a zero action is `ik_feedback` itself."""
+    """Action a in [-1, 1]^4: a residual on `ik_feedback` (`mode` feedback_offset) or `ik_filtered`
+    (filtered_offset). The spindles are driven toward the baseline's command plus a * max_offset [rad]; a zero
+    action is the baseline itself."""
 
-    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET):
+    def __init__(self, env: gym.Env, max_offset: float = MAX_OFFSET, mode: str = "feedback_offset"):
         super().__init__(env, max_offset)
-        self.feedback = IKFeedback.from_env(env)
+        self.feedback = residual_base(mode).from_env(env)
         self.layout = self.feedback.layout
         self.max_step = self.feedback.max_step
 
@@ -88,22 +94,37 @@ class FeedbackOffsetAction(_AngleAction):
         return feedback_offset_to_speed(self.feedback, obs, action, self.max_offset, 0)
 
 
+def residual_base(mode: str) -> type[IKFeedback]:
+    """The baseline a residual action mode adds its offset to.
+
+    Raises:
+        ValueError: a mode that is no residual's.
+    """
+    try:
+        return RESIDUAL_BASES[mode]
+    except KeyError:
+        raise ValueError(f"action_mode {mode!r} is no residual; expected one of {list(RESIDUAL_BASES)}") from None
+
+
 def feedback_offset_to_speed(
     feedback: IKFeedback, obs: np.ndarray, action: np.ndarray, max_offset: float, index: int
 ) -> np.ndarray:
-    """Speed commands toward ik_feedback's command + action * max_offset [rad] (updates its integrator)."""
+    """Speed commands toward the baseline's command + action * max_offset [rad] (its `act`, which updates its
+    episode state)."""
     obs = np.asarray(obs, dtype=np.float64)
     extra = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0) * max_offset
-    return feedback._drive(feedback.command(obs, index, extra), obs[feedback.layout.spindles])
+    return feedback.act(obs, index, extra)
 
 
 class FeedbackOffsetController:
-    """A policy trained through `FeedbackOffsetAction`, as a controller of the plain env."""
+    """A policy trained through `FeedbackOffsetAction` (`mode` feedback_offset or filtered_offset), as a
+    controller of the plain env."""
 
-    def __init__(self, policy, env_config: EnvConfig, max_offset: float = MAX_OFFSET):
+    def __init__(self, policy, env_config: EnvConfig, max_offset: float = MAX_OFFSET, mode: str = "feedback_offset"):
         self.policy = policy
         self.name = getattr(policy, "name", "policy")
-        self.feedback = IKFeedback.from_config(env_config)
+        self.mode = mode
+        self.feedback = residual_base(mode).from_config(env_config)
         self.max_offset = max_offset
 
     def reset(self) -> None:

@@ -292,8 +292,9 @@ def _wrap_action_mode(
     if mode == "speed":
         return policy
     env_config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **(body.get("env_kwargs") or {}))
-    cls = OffsetController if mode == "offset" else FeedbackOffsetController
-    return cls(policy, env_config, body.get("max_offset", MAX_OFFSET))
+    if mode == "offset":
+        return OffsetController(policy, env_config, body.get("max_offset", MAX_OFFSET))
+    return FeedbackOffsetController(policy, env_config, body.get("max_offset", MAX_OFFSET), mode=mode)
 
 
 def trained_action_curve(source: str | Path) -> str | None:

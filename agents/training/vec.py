@@ -30,12 +30,14 @@ from ultra_spine_env.errors import ConfigError
 from ultra_spine_env.vector import UltraSpineVectorEnv
 
 from ..controllers.action_modes import (
+    RESIDUAL_BASES,
     FeedbackOffsetAction,
     SpindleOffsetAction,
     feedback_offset_to_speed,
     offset_to_speed,
+    residual_base,
 )
-from ..controllers.baselines import IKFeedback, ObsLayout
+from ..controllers.baselines import ObsLayout
 from .config import TrainConfig
 
 #: Per-env entries of SB3's infos (beside terminal_observation and TimeLimit.truncated).
@@ -152,12 +154,12 @@ class ActionModeVecEnv(VecEnvWrapper):
 
     def __init__(self, venv: VecEnv, mode: str, max_offset: float, design, structure, control_dt: float):
         super().__init__(venv)
-        if mode not in ("offset", "feedback_offset"):
-            raise ValueError(f"action_mode must be 'offset' or 'feedback_offset', got {mode!r}")
+        if mode not in ("offset", *RESIDUAL_BASES):
+            raise ValueError(f"action_mode must be one of {['offset', *RESIDUAL_BASES]}, got {mode!r}")
         self.mode, self.max_offset = mode, max_offset
         self.layout = ObsLayout(structure)
         self.max_step = design.max_speed * control_dt
-        self.feedback = IKFeedback(design, structure, control_dt) if mode == "feedback_offset" else None
+        self.feedback = residual_base(mode)(design, structure, control_dt) if mode in RESIDUAL_BASES else None
         self._obs: np.ndarray | None = None
         self._start = np.ones(venv.num_envs, bool)
 
@@ -174,7 +176,7 @@ class ActionModeVecEnv(VecEnvWrapper):
             speeds = offset_to_speed(obs, actions, self.layout, self.max_step, self.max_offset)
         else:
             for i in np.flatnonzero(self._start):
-                self.feedback._state.pop(int(i), None)
+                self.feedback.forget(int(i))
             speeds = np.stack(
                 [
                     feedback_offset_to_speed(self.feedback, o, a, self.max_offset, i)
@@ -238,7 +240,7 @@ def make_vec_env(
         filename = None if monitor_dir is None else str(Path(monitor_dir) / "monitor.csv")
         inner = venv.venv
         venv = VecMonitor(venv, filename=filename, info_keywords=("is_success",))
-        if cfg.action_mode in ("offset", "feedback_offset"):
+        if cfg.action_mode != "speed":
             venv = ActionModeVecEnv(
                 venv, cfg.action_mode, cfg.max_offset, inner.design, inner.observation_structure, inner.dt
             )
@@ -251,9 +253,10 @@ def make_vec_env(
     kwargs = {"start_method": "spawn" if spawn else "fork"} if vec_cls is SubprocVecEnv else None
     env_id = f"ultra_spine_env:{cfg.env_id}" if spawn and vec_cls is SubprocVecEnv else cfg.env_id
     wrapper, wrapper_kwargs = None, None
-    if cfg.action_mode in ("offset", "feedback_offset"):
-        wrapper = SpindleOffsetAction if cfg.action_mode == "offset" else FeedbackOffsetAction
-        wrapper_kwargs = {"max_offset": cfg.max_offset}
+    if cfg.action_mode == "offset":
+        wrapper, wrapper_kwargs = SpindleOffsetAction, {"max_offset": cfg.max_offset}
+    elif cfg.action_mode != "speed":
+        wrapper, wrapper_kwargs = FeedbackOffsetAction, {"max_offset": cfg.max_offset, "mode": cfg.action_mode}
     return sb3_make_vec_env(
         env_id,
         n_envs=n_envs,
