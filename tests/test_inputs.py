@@ -96,17 +96,31 @@ def test_a_target_outside_the_workspace_is_refused_naming_the_bound(env_id, targ
         ["no_such_command"],
     ],
 )
-def test_bad_input_exits_with_status_2_from_every_subcommand(argv, tmp_path):
+def test_bad_input_exits_with_status_2_from_every_subcommand(argv, tmp_path, monkeypatch, capsys):
+    """In this process, through `ultra-spine`'s main (the entry point's own process: the next test)."""
+    from ultra_spine_agents.cli.main import main
+
+    monkeypatch.chdir(tmp_path)
+    try:
+        code = main(argv)
+    except SystemExit as exit_:  # argparse's errors and the subcommands' `fail`
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2, err
+    last = err.strip().splitlines()[-1]
+    assert "Traceback" not in err and last.startswith(("ultra-spine", "usage:")), err
+
+
+def test_the_entry_point_exits_with_status_2_and_no_traceback(tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "ultra_spine_agents.cli", *argv],
+        [sys.executable, "-m", "ultra_spine_agents.cli", "evaluate", "--controller", "nope"],
         cwd=tmp_path,
         capture_output=True,
         text=True,
         timeout=scaled_timeout(300),
     )
     assert proc.returncode == 2, (proc.stdout, proc.stderr)
-    last = proc.stderr.strip().splitlines()[-1]
-    assert "Traceback" not in proc.stderr and last.startswith(("ultra-spine", "usage:", "python")), proc.stderr
+    assert "Traceback" not in proc.stderr and proc.stderr.strip().splitlines()[-1].startswith("ultra-spine evaluate")
 
 
 def test_train_py_exits_with_status_2_on_bad_input(tmp_path):

@@ -98,15 +98,15 @@ def _results(sweep_dir: Path) -> list[dict]:
     return json.loads((sweep_dir / "results.json").read_text())["configurations"]
 
 
-def test_two_seeds_by_two_values_complete_and_aggregate_and_a_killed_trial_resumes(gate, tmp_path, capsys):
-    """A grid of four trials; the first to write its second checkpoint is held there and its Ray worker killed:
+def test_two_values_complete_and_aggregate_and_a_killed_trial_resumes(gate, tmp_path, capsys):
+    """A grid of two trials (one seed each: the seeds' aggregate is the next test's); the first to write its second checkpoint is held there and its Ray worker killed:
     Tune retries it, and the retry continues the run from its newest checkpoint."""
     out = tmp_path / "sweep"
     gate.hold_after(2, runs=1)
     try:
         killer = Then(gate, 1, lambda runs: os.kill(runs[0]["pid"], signal.SIGKILL))  # the Ray worker dies
         killer.start()
-        grid = ["--seeds", "0-1", "--grid", "hyperparams.learning_rate=1e-3,3e-4"]
+        grid = ["--seeds", "1", "--grid", "hyperparams.learning_rate=1e-3,3e-4"]
         code = main(["sweep", "sac_bend", "--out", str(out), *grid, *_sets(300, 100)])
         killer.check()
         (victim,) = gate.held()
@@ -119,8 +119,8 @@ def test_two_seeds_by_two_values_complete_and_aggregate_and_a_killed_trial_resum
         "hyperparams.learning_rate=0.001",
     ]
     for r in rows:
-        assert sorted(r["seeds"]) == [0, 1] and r["status"] == ["finished", "finished"]
-        assert len(r["final_success"]) == 2 and 0.0 <= r["final_success_mean"] <= 1.0
+        assert r["seeds"] == [1] and r["status"] == ["finished"]
+        assert len(r["final_success"]) == 1 and 0.0 <= r["final_success_mean"] <= 1.0
         assert r["final_source"] == ["final evaluation, 2 episodes"]
         assert set(r["reach"]) == {"ik_open_loop", "ik_feedback"}
         for run in map(Path, r["runs"]):  # ordinary run folders, with the trial's value and seed
@@ -131,7 +131,6 @@ def test_two_seeds_by_two_values_complete_and_aggregate_and_a_killed_trial_resum
             assert (run / "eval" / "curve.jsonl").is_file() and (run / "evaluation.json").is_file()
             assert trial["attempts"] == (2 if str(run.resolve()) == victim["run"] else 1)
     assert (out / "curves.png").stat().st_size > 10_000
-    assert "± " in (out / "results.md").read_text()
     run = Path(victim["run"])  # the killed trial: retried in another worker, from its checkpoint
     assert json.loads((run / "trial.json").read_text())["pid"] != victim["pid"]
     assert "resumed, attempt 2" in (run / "command.txt").read_text()
@@ -157,6 +156,7 @@ def test_ctrl_c_keeps_the_runs_and_resume_completes_the_sweep(held, tmp_path, ca
     assert main(["sweep", "--resume", str(out)]) == 0, capsys.readouterr().err[-3000:]
     (row,) = _results(out)
     assert sorted(row["seeds"]) == [0, 1] and row["status"] == ["finished", "finished"]
+    assert "± " in (out / "results.md").read_text()  # the seeds' aggregate
     assert all("resumed" in r.joinpath("command.txt").read_text() for r in runs)
 
 
