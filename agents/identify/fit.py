@@ -541,6 +541,8 @@ class Identification:
 
 
 def _describe_direction(v: np.ndarray, params: Parameters, top: int = 4) -> str:
+    """A direction `v` (n,) of parameter space by its largest parameters (signed, at most `top`, until 80 % of its
+    square), and the kinds of parameter it touches."""
     order = np.argsort(-np.abs(v))
     total = float(np.sum(v * v))
     parts, share = [], 0.0
@@ -577,8 +579,6 @@ def identify(
     Raises:
         LogError: the log is not usable (`find_holds`, `MocapLog.check`), or no equilibrium fits it.
     """
-    import mujoco.minimize as mjmin
-
     start = time.perf_counter()
     log.check(design.spine_cfg.n_vertebrae, design.actuation.travel)
     if log.phi.shape[1] != design.n_spindles:
@@ -589,6 +589,54 @@ def identify(
     params = Parameters(design, base)
     model = StaticsModel(design, holds, params)
     sd = params.prior_sd(priors)
+    theta, poses, iterations = _fit(model, sd, log.source, max_iter)
+    C, JtJ, scale = _posterior(model, theta, poses, sd)
+    undetermined = _undetermined(JtJ, sd, params)
+    reports = _parameter_reports(params, theta, C, sd, truth)
+    pred, residual_rms = _predictions(model, theta)
+    delay = estimate_delay(log, design.timestep) if log.commands is not None else None
+    elapsed = time.perf_counter() - start
+    ident = Identification(
+        spec=params.spec(theta, source=f"identified from {log.source}"),
+        parameters=reports,
+        theta=theta,
+        covariance=C,
+        holds=holds,
+        residual_rms=residual_rms,
+        chi2_scale=scale,
+        undetermined=undetermined,
+        seconds=elapsed,
+        iterations=iterations,
+        delay=delay,
+        predictions=pred,
+    )
+    spec = ident.spec
+    if delay is not None:
+        spec = spec.with_changes(delay=max(0.0, delay[0]))
+    ident.spec = spec.with_changes(identification=ident.summary())
+    return ident
+
+
+def _fit(
+    model: StaticsModel, sd: np.ndarray, source: str, max_iter: int
+) -> tuple[np.ndarray, list[tuple[np.ndarray, np.ndarray]], int]:
+    """The least-squares fit of theta to `model`'s holds under the priors' sd `sd` (n,) (module docstring): from
+    the nominal robot, through the priors' homotopy (`PRIOR_HOMOTOPY`), then reweighted (at most twice) so that
+    position and rotation residuals each match their noise.
+
+    Args:
+        source: the log's name, for the errors.
+        max_iter: Levenberg-Marquardt iterations per stage.
+
+    Returns:
+        (theta (n,), the holds' equilibria (R, p) at theta, Levenberg-Marquardt iterations in all).
+
+    Raises:
+        LogError: the nominal or the fitted robot has no equilibrium at some hold.
+    """
+    import mujoco.minimize as mjmin
+
+    params, holds = model.params, model.holds
     lo, hi = params.bounds()
     n_data = len(holds) * len(holds.vertebrae) * 6
     state: dict[bytes, Any] = {}  # the equilibria of the last residual evaluations, for the Jacobian
@@ -618,9 +666,7 @@ def identify(
     try:
         model.accept(model.poses(theta, robust=True))
     except ForwardStaticsError:
-        raise LogError(
-            f"log {log.source}: the nominal robot has no equilibrium at some hold's spindle angles"
-        ) from None
+        raise LogError(f"log {source}: the nominal robot has no equilibrium at some hold's spindle angles") from None
     iterations = 0
 
     def fit(theta: np.ndarray, prior_scale: float) -> tuple[np.ndarray, list]:
@@ -634,7 +680,7 @@ def identify(
         try:
             poses = model.poses(theta, robust=True)
         except ForwardStaticsError:
-            raise LogError(f"log {log.source}: no equilibrium of the fitted hardware at some hold") from None
+            raise LogError(f"log {source}: no equilibrium of the fitted hardware at some hold") from None
         model.accept(poses)
         return theta, poses
 
@@ -652,7 +698,18 @@ def identify(
             break
         model.set_noise(*new)
         theta, poses = fit(theta, 1.0)
-    prior_sd[0] = sd
+    return theta, poses, iterations
+
+
+def _posterior(
+    model: StaticsModel, theta: np.ndarray, poses: list[tuple[np.ndarray, np.ndarray]], sd: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, float]:
+    """The posterior covariance of theta at the optimum (module docstring: (J^T J + P)^-1, P the priors' precision
+    from their sd `sd` (n,), scaled by the reduced chi-square where it exceeds 1).
+
+    Returns:
+        (covariance (n, n), the data's information J^T J (n, n), the chi-square scale >= 1).
+    """
     J = model.jacobian(theta, poses)
     r = model.residual(theta, poses)
     P = np.diag(1.0 / sd**2)
@@ -663,21 +720,33 @@ def identify(
     dof = max(len(r) - p_eff, 1.0)
     chi2 = float(r @ r) / dof
     scale = max(chi2, 1.0)
-    C = Hinv * scale
-    # What the data hardly see: the prior-whitened information's eigenvectors with eigenvalue below 1.
+    return Hinv * scale, JtJ, scale
+
+
+def _undetermined(JtJ: np.ndarray, sd: np.ndarray, params: Parameters) -> list[str]:
+    """What the data hardly see: the prior-whitened information's eigenvectors with eigenvalue below 1, each named
+    by its largest parameters (`_describe_direction`), the least seen first. `sd` (n,) is the priors' sd."""
     Dm = np.diag(sd)
     lam, V = np.linalg.eigh(Dm @ JtJ @ Dm)
-    undetermined = [
+    return [
         f"{_describe_direction(Dm @ V[:, i], params)}: data information {max(float(lam[i]), 0.0):.2g} of the prior's"
         for i in np.argsort(lam)
         if lam[i] < 1.0
     ]
+
+
+def _parameter_reports(
+    params: Parameters, theta: np.ndarray, C: np.ndarray, sd: np.ndarray, truth: HardwareSpec | None
+) -> list[ParameterReport]:
+    """Each reported quantity (`Parameters.reported`) at theta: its estimate, 95 % interval from the covariance
+    `C` (n, n), prior sd (from `sd` (n,)) and posterior sd, whether determined (`DETERMINED`), and the true value
+    where `truth` is known."""
     names, kinds, values, T = params.reported(theta)
     C_rep = T @ C @ T.T
     prior_rep = np.sqrt(np.diag(T @ np.diag(sd**2) @ T.T))
     post_rep = np.sqrt(np.diag(C_rep))
     true_rep = params.reported(params.truth(truth))[2] if truth is not None else None
-    reports = [
+    return [
         ParameterReport(
             names[i],
             kinds[i],
@@ -690,33 +759,20 @@ def identify(
         )
         for i in range(len(names))
     ]
-    H_ = holds
+
+
+def _predictions(
+    model: StaticsModel, theta: np.ndarray
+) -> tuple[list[tuple[np.ndarray, np.ndarray]], tuple[float, float]]:
+    """The holds' predicted equilibria (R, p) at theta, and the rms of measured minus predicted centroid [m] and
+    rotation vector [rad] over the holds' measured vertebrae."""
+    H = model.holds
     pred = model.poses(theta)
-    err_p = np.concatenate([H_.p[h, j] - pred[h][1][v + 1] for h in range(len(H_)) for j, v in enumerate(model.rows)])
+    err_p = np.concatenate([H.p[h, j] - pred[h][1][v + 1] for h in range(len(H)) for j, v in enumerate(model.rows)])
     err_r = np.concatenate(
-        [log_map(H_.R[h, j] @ pred[h][0][v + 1].T) for h in range(len(H_)) for j, v in enumerate(model.rows)]
+        [log_map(H.R[h, j] @ pred[h][0][v + 1].T) for h in range(len(H)) for j, v in enumerate(model.rows)]
     )
-    delay = estimate_delay(log, design.timestep) if log.commands is not None else None
-    elapsed = time.perf_counter() - start
-    ident = Identification(
-        spec=params.spec(theta, source=f"identified from {log.source}"),
-        parameters=reports,
-        theta=theta,
-        covariance=C,
-        holds=holds,
-        residual_rms=(float(np.sqrt(np.mean(err_p**2))), float(np.sqrt(np.mean(err_r**2)))),
-        chi2_scale=scale,
-        undetermined=undetermined,
-        seconds=elapsed,
-        iterations=iterations,
-        delay=delay,
-        predictions=pred,
-    )
-    spec = ident.spec
-    if delay is not None:
-        spec = spec.with_changes(delay=max(0.0, delay[0]))
-    ident.spec = spec.with_changes(identification=ident.summary())
-    return ident
+    return pred, (float(np.sqrt(np.mean(err_p**2))), float(np.sqrt(np.mean(err_r**2))))
 
 
 def estimate_delay(log: MocapLog, timestep: float, most: float = 0.3) -> tuple[float, float] | None:
