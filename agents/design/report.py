@@ -186,24 +186,31 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
     """The chosen design (`candidate.evaluate`'s full result) as (spine config YAML, layout YAML), each number
     with its reason in a comment; the spine config names its layout `layout_ref` (default `name`: the shipped
     configs/actuation/<name>.yaml), the layout file is called `name`."""
-    from ultra_spine_env.actuation import load_layout
-    from ultra_spine_env.config import load_spine_config
-
     from .candidate import design_from_mapping  # noqa: F401  (the same keys)
 
+    return _spine_yaml(result, name, layout_ref or name), _layout_yaml(result, name)
+
+
+def _spring_note(x: dict) -> str:
+    """A spring (its `to_dict`) in words for a config's comment: a stated one's name, K [N/m] and rating [N];
+    a music-wire one's wire and outer diameters [in], coils, initial tension [N] and length at its rating [in]."""
+    if x["kind"] == "stated":
+        return f"{x['name']} spring, {x['stiffness_N_per_m']:.0f} N/m, {x['rated_load_N']:.1f} N"
+    return (
+        f"music wire (ASTM A228) {x['wire_diameter_in']:.3f} in, {x['outer_diameter_in']:.3f} in OD, "
+        f"{x['active_coils']:g} active coils, initial tension {x['initial_tension_N']:.1f} N; "
+        f"{x['rated_length_in']:.2f} in long at its rating"
+    )
+
+
+def _spine_yaml(result: dict, name: str, layout_ref: str) -> str:
+    """`rated_yaml`'s spine config: the design's spacing [m], mass [kg], springs' K [N/m] and ratings [N] and
+    pretension [N/m] over its base spine config's other numbers, naming its layout `layout_ref`."""
+    from ultra_spine_env.config import load_spine_config
+
     d, m, o = result["design"], result["metrics"], result["objectives"]
-    layout_ref = layout_ref or name
     base = load_spine_config(d["base_spine"])
     v, s = d["springs"]["vertical"], d["springs"]["saddle"]
-
-    def spring_note(x: dict) -> str:
-        if x["kind"] == "stated":
-            return f"{x['name']} spring, {x['stiffness_N_per_m']:.0f} N/m, {x['rated_load_N']:.1f} N"
-        return (
-            f"music wire (ASTM A228) {x['wire_diameter_in']:.3f} in, {x['outer_diameter_in']:.3f} in OD, "
-            f"{x['active_coils']:g} active coils, initial tension {x['initial_tension_N']:.1f} N; "
-            f"{x['rated_length_in']:.2f} in long at its rating"
-        )
 
     qv = d.get("q_min_vertical_N_per_m")
     c = m["counts"]
@@ -222,12 +229,12 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
         f"spacing: {d['spacing_m']:g}         # [m] upright centroid spacing (the paper: 0.075)",
         f"mass: {d['mass_kg']:g}              # [kg] per vertebra: what these springs hold "
         f"({d['mass_kg'] / PROJECTED_MASS:.2f} x the paper's projected 0.8 kg)",
-        f"stiffness: {v['stiffness_N_per_m']:.1f}     # [N/m] K of the vertical cables: {spring_note(v)}",
+        f"stiffness: {v['stiffness_N_per_m']:.1f}     # [N/m] K of the vertical cables: {_spring_note(v)}",
     ]
     if s["stiffness_N_per_m"] != v["stiffness_N_per_m"]:
         lines += [
             "spring_stiffnesses:     # [N/m] K per cable kind where it differs from `stiffness`",
-            f"  saddle: {s['stiffness_N_per_m']:.1f}        # {spring_note(s)}",
+            f"  saddle: {s['stiffness_N_per_m']:.1f}        # {_spring_note(s)}",
         ]
     lines += [
         f"damping: {base.damping:g}           # [N s/m] NTRT's value (not in the paper)",
@@ -256,8 +263,15 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
         ]
     where = f"configs/actuation/{layout_ref}.yaml" if layout_ref == name else "the layout file beside this one"
     lines.append(f"layout: {layout_ref}          # {where}: its drums and radius (an env uses it unless given one)")
-    spine_text = "\n".join(lines) + "\n"
+    return "\n".join(lines) + "\n"
 
+
+def _layout_yaml(result: dict, name: str) -> str:
+    """`rated_yaml`'s layout file `name`: the design's layout with its drum ratios and drum radius [m], the layout's
+    motor [N m, rad/s] and spindles' travel [rad]."""
+    from ultra_spine_env.actuation import load_layout
+
+    d, m, o = result["design"], result["metrics"], result["objectives"]
     layout = load_layout(d["layout"])
     ratios = result["ratios"]
     how = {
@@ -288,7 +302,7 @@ def rated_yaml(result: dict, name: str = "rated", layout_ref: str | None = None)
         ll.append("    windings:")
         for w, r in zip(sp.windings, rs):
             ll.append(f"      - {{column: {w.column}, vertebra: {w.vertebra}, ratio: {r:g}}}")
-    return spine_text, "\n".join(ll) + "\n"
+    return "\n".join(ll) + "\n"
 
 
 def write_rated_configs(result: dict, folder: str | Path, name: str = "rated") -> tuple[Path, Path]:
