@@ -19,6 +19,7 @@ from . import (
     evaluate,
     excite,
     exits,
+    faults,
     hardware,
     identify,
     ik,
@@ -31,7 +32,8 @@ from . import (
 
 #: The subcommands, in the order `ultra-spine --help` lists them.
 SUBCOMMANDS = (
-    train, evaluate, record, render, dataset, hardware, excite, identify, ik, paper, design, bench, curves, sweep
+    train, evaluate, faults, record, render, dataset, hardware, excite, identify, ik, paper, design, bench, curves,
+    sweep,
 )  # fmt: skip
 
 

@@ -1,4 +1,5 @@
-"""Paired comparisons of two controllers on the same episodes: the exact McNemar test of their successes.
+"""Paired comparisons of two controllers on the same episodes: the exact McNemar test of their successes; and
+the Wilson score interval of one success rate.
 
 On paired episodes only the discordant ones say which controller is better: b episodes that the first meets
 and the second misses, c the other way. Under the null hypothesis (equal success probabilities) each
@@ -53,3 +54,25 @@ def paired_successes(first: Sequence[bool], second: Sequence[bool]) -> dict[str,
         "difference": (b - c) / n,
         "mcnemar_p": exact_mcnemar(b, c),
     }
+
+
+def wilson_interval(successes: int, episodes: int, confidence: float = 0.95) -> tuple[float, float]:
+    """The Wilson score interval of a success rate of `successes` out of `episodes` [shares of episodes, in
+    [0, 1]]: unlike the normal approximation it stays inside [0, 1] and is not empty at 0 or all successes.
+
+    Raises:
+        ValueError: `episodes` below 1, `successes` outside [0, episodes], or `confidence` outside (0, 1).
+    """
+    if episodes < 1 or not 0 <= successes <= episodes:
+        raise ValueError(f"a Wilson interval needs 0 <= successes <= episodes >= 1, got {successes} of {episodes}")
+    if not 0.0 < confidence < 1.0:
+        raise ValueError(f"confidence must be in (0, 1), got {confidence}")
+    from statistics import NormalDist
+
+    z = NormalDist().inv_cdf(0.5 + confidence / 2.0)
+    n, p = episodes, successes / episodes
+    centre = (p + z * z / (2 * n)) / (1 + z * z / n)
+    half = z / (1 + z * z / n) * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    low = 0.0 if successes == 0 else max(0.0, centre - half)
+    high = 1.0 if successes == episodes else min(1.0, centre + half)
+    return low, high
