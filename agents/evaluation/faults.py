@@ -204,7 +204,7 @@ DEFAULT_AXES = (*AXES, PRESET)
 
 def default_controllers() -> list[str]:
     """The baselines a map runs by default: every one of the baselines' registry but `zero`."""
-    from ..controllers.baselines import BASELINES
+    from ..controllers.registry import BASELINES
 
     return [name for name in BASELINES if name != "zero"]
 
