@@ -27,6 +27,7 @@ import json
 import math
 import os
 import re
+import textwrap
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -807,7 +808,8 @@ def plot_fault_map(doc: Mapping[str, Any], path: str | Path) -> None:
     panels = list(doc["axes"]) + (["presets"] if doc["presets"] else [])
     cols = min(3, len(panels))
     rows = math.ceil(len(panels) / cols)
-    fig = Figure(figsize=(4.6 * cols, 3.6 * rows + 0.9), dpi=120, layout="constrained")
+    inches = max(4.6 * cols, 6.4)  # a single panel wide enough for the title and the legend
+    fig = Figure(figsize=(inches, 3.6 * rows + 1.1), dpi=120, layout="constrained")
     FigureCanvasAgg(fig)
     grid = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
     colours = {label: f"C{i % 10}" for i, label in enumerate(labels)}
@@ -853,15 +855,18 @@ def plot_fault_map(doc: Mapping[str, Any], path: str | Path) -> None:
             ax.plot(x, [o["reachable_share"] for _, o in pts], "--", color="black", lw=1.2)
         ax.set_xlabel(axis.title)
         ax.set_title(name, fontsize=10)
-    grid[0].set_ylabel("success")
+    for ax in grid[::cols]:
+        ax.set_ylabel("success")
     from matplotlib.lines import Line2D
 
     handles = [Line2D([], [], color=colours[label], marker="o", ms=3.5, label=label) for label in labels]
-    handles.append(Line2D([], [], color="black", ls="--", label="oracle: reachable (frictionless statics)"))
-    fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 5), fontsize=8, frameon=False)
-    fig.suptitle(
+    handles.append(Line2D([], [], color="black", ls="--", label="oracle: reachable share"))
+    entry = 0.6 + 0.065 * max(len(h.get_label()) for h in handles)  # an entry's width at 8 pt [in], roughly
+    ncols = max(1, min(len(handles), int(inches // entry)))
+    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8, frameon=False)
+    title = (
         f"{doc['env_id']}: success as one fault grows (the others off), {doc['episodes']} paired episodes per point "
-        f"from seed {doc['seed']}; bands: Wilson 95 %",
-        fontsize=10,
+        f"from seed {doc['seed']}; bands: Wilson 95 %"
     )
+    fig.suptitle(textwrap.fill(title, int(inches * 12)), fontsize=10)
     fig.savefig(path)
