@@ -41,9 +41,8 @@ from ..evaluation.paired import env_for_policies, with_policy_observation
 from .evaluate import build_controllers, make_env, parse_controllers
 from .exits import fail
 
-#: Episodes per condition and controller by default: the default map (22 distinct conditions, 3 baselines) in
-#: about a third of 30 minutes on 2 cores with --workers 2, leaving room for more baselines and a busy machine
-#: (docs/faults.md, "The fault map").
+#: Episodes per condition and controller by default: the default map (22 distinct conditions, 4 baselines: 3520
+#: episodes) in about 10 minutes on 2 idle cores with --workers 2 (docs/faults.md, "The fault map").
 DEFAULT_EPISODES = 40
 
 
@@ -112,7 +111,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def _axes(cmd: str, given: list[str]) -> list[str] | None:
+def _axes(given: list[str]) -> list[str] | None:
     names = [n.strip() for item in given for n in item.split(",") if n.strip()]
     return names or None
 
@@ -124,6 +123,8 @@ def _levels(cmd: str, given: list[str]) -> dict[str, list[float]]:
         axis = axis.strip()
         if not sep or not axis:
             raise fail(cmd, f"--levels {item!r} must be AXIS=V1,V2,... (e.g. gear_ratio_error=0,0.1,0.2)")
+        if axis == PRESET:
+            raise fail(cmd, f"--levels {item!r}: {PRESET!r} is a fault preset, one condition: it has no levels")
         if axis not in AXES:
             hint, known = did_you_mean(axis, AXES), ", ".join(AXES)
             raise fail(cmd, f"--levels {item!r}: unknown fault axis {axis!r}{hint}; expected one of {known}")
@@ -159,7 +160,7 @@ def run(args: argparse.Namespace) -> int:
         observation = with_policy_observation({}, specs)
     except ValueError as err:
         raise fail(cmd, str(err)) from None
-    axes, levels = _axes(cmd, args.axes), _levels(cmd, args.levels)
+    axes, levels = _axes(args.axes), _levels(cmd, args.levels)
     if env_id not in ENV_IDS:
         make_env(cmd, env_id, {})  # exits naming the id
     try:

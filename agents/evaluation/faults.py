@@ -770,6 +770,8 @@ def fault_map_markdown(doc: Mapping[str, Any]) -> str:
         f"id's defaults. Success rate (Wilson 95 % interval); * differs from the fault-free condition at p < 0.05 "
         f"(exact McNemar on the paired episodes); {ORACLE_NOTE} (marked ≈)."
     )
+    if not any(lv.get("fault_free") for _, _, lv in _levels(doc)):
+        head += " The map has no fault-free condition (a level 0): no comparison."
     if not doc.get("complete"):
         head += " Not run yet: -."
     lines = [head, "", "| fault | level | oracle: reachable | " + " | ".join(labels) + " |"]
