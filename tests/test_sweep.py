@@ -99,7 +99,8 @@ def _results(sweep_dir: Path) -> list[dict]:
 
 
 def test_two_values_complete_and_aggregate_and_a_killed_trial_resumes(gate, tmp_path, capsys):
-    """A grid of two trials (one seed each: the seeds' aggregate is the next test's); the first to write its second checkpoint is held there and its Ray worker killed:
+    """A grid of two trials (one seed each: the seeds' aggregate is the next test's); the first to write its
+    second checkpoint is held there and its Ray worker killed:
     Tune retries it, and the retry continues the run from its newest checkpoint."""
     out = tmp_path / "sweep"
     gate.hold_after(2, runs=1)
