@@ -113,3 +113,18 @@ def test_bench_summary_gives_the_reset_target_to_set_point_ids_only():
     assert by_name["reset_ms mean [Bend-v3, ik]"]["target"] == "<= 5" and by_name["reset_ms mean [Bend-v3, ik]"]["met"]
     track = by_name["reset_ms mean [Track-v3, ik]"]
     assert track["cpu"] == 60.0 and track["target"] is None and track["met"] is None
+
+
+def test_the_before_section_compares_a_checkout_and_lays_env_kwargs_over_the_current_side():
+    """This checkout against itself (imported again under another name), the current side with the lab preset's
+    sensors: both sides run and are reported with the env kwargs each ran on."""
+    from ultra_spine_agents.benchmarks import bench_before
+
+    sensors = {"faults": "lab", "eyelet_friction": 0.0}
+    r = bench_before.run(REPO, seconds=0.05, now_kwargs=sensors)
+    assert r["env_kwargs"]["now"] == {**bench_before.KWARGS, **sensors}
+    assert r["env_kwargs"]["before"] == bench_before.KWARGS
+    for side in ("now", "before"):
+        assert _positive(r["env"][side]["best_cpu_rate"]) and _positive(r["vector"][side]["best_wall_rate"])
+    assert _positive(r["env"]["ratio"]["cpu"]) and _positive(r["vector"]["ratio"]["wall"])
+    assert r["vector"]["num_envs"] == bench_before.VECTOR_N

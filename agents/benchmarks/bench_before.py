@@ -9,7 +9,8 @@ process, interleaved block by block on both clocks (`_common.interleave`): one e
 error 0.15, one core) and the native vector env of 32 spines (on the CPUs this process may use). The
 figures are the current version's rates over the earlier one's; above 1 is faster. `--now` takes the
 "current" side from another checkout too (`ultra_spine_env_now`), to measure one change between two
-commits, neither of them the installed one.
+commits, neither of them the installed one. `--now-env-kwargs` lays env kwargs over the current side's (e.g.
+the lab preset's sensors, `{"faults": "lab", ...}`): the cost of a feature against the earlier envs without it.
 """
 
 from __future__ import annotations
@@ -89,9 +90,16 @@ def _figures(r: dict, clocks: tuple[str, ...]) -> dict:
     return out
 
 
-def run(before: str | Path, seconds: float = 5.0, cpu: int | None = None, now: str | Path | None = None) -> dict:
+def run(
+    before: str | Path,
+    seconds: float = 5.0,
+    cpu: int | None = None,
+    now: str | Path | None = None,
+    now_kwargs: dict | None = None,
+) -> dict:
     """Steps per second of one env and of the vector env (N = 32), this checkout (or `now`) and `before`, side by
-    side."""
+    side; `now_kwargs`: env kwargs laid over the current side's (`KWARGS`)."""
+    from ultra_spine_env.env_config import deep_merge
     from ultra_spine_env.vector import usable_cpus
 
     if now is None:
@@ -109,15 +117,17 @@ def run(before: str | Path, seconds: float = 5.0, cpu: int | None = None, now: s
     single = rng.uniform(-1, 1, (1000, 4)).astype(np.float32)
     batch = rng.uniform(-1, 1, (200, VECTOR_N, 4)).astype(np.float32)
     out: dict = {"before": str(before), "now": str(now) if now else "this checkout", "block_steps": BLOCK_STEPS}
+    now_kw = deep_merge(KWARGS, dict(now_kwargs or {}))
+    out["env_kwargs"] = {"now": now_kw, "before": KWARGS}
     with one_core(cpu):
-        envs = {"now": UltraSpineEnv("bend", **KWARGS), "before": old_env.UltraSpineEnv("bend", **KWARGS)}
+        envs = {"now": UltraSpineEnv("bend", **now_kw), "before": old_env.UltraSpineEnv("bend", **KWARGS)}
         for e in envs.values():
             e.reset(seed=0)
         r = interleave({k: _env_block(e, single) for k, e in envs.items()}, seconds)
     out["env"] = _figures(r, ("cpu", "wall"))
     threads = min(usable_cpus(), VECTOR_N)
     venvs = {
-        "now": UltraSpineVectorEnv(VECTOR_N, "bend", threads=threads, **KWARGS),
+        "now": UltraSpineVectorEnv(VECTOR_N, "bend", threads=threads, **now_kw),
         "before": old_vector.UltraSpineVectorEnv(VECTOR_N, "bend", threads=threads, **KWARGS),
     }
     for v in venvs.values():

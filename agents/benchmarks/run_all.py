@@ -75,6 +75,7 @@ def run(
     log: Callable[[str], None] | None = None,
     before: str | None = None,
     now: str | None = None,
+    now_kwargs: dict | None = None,
     device: str = "cpu",
     sizes: Sequence[int] | None = None,
 ) -> dict:
@@ -116,7 +117,7 @@ def run(
         elif section == "before":
             from . import bench_before
 
-            out["before"] = bench_before.run(before, seconds, cpu=cpu, now=now)
+            out["before"] = bench_before.run(before, seconds, cpu=cpu, now=now, now_kwargs=now_kwargs)
         elif section == "warp":
             from . import bench_warp
 
@@ -272,6 +273,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         default=None,
         help="section before: a checkout for the current side (default: this one)",
     )
+    parser.add_argument(
+        "--now-env-kwargs",
+        metavar="JSON",
+        default=None,
+        help='section before: env kwargs laid over the current side\'s, e.g. \'{"faults": "lab"}\' (the cost of a '
+        "feature against the earlier envs without it)",
+    )
 
 
 def main_args(args: argparse.Namespace, command: str) -> int:
@@ -286,6 +294,16 @@ def main_args(args: argparse.Namespace, command: str) -> int:
         raise SystemExit(f"{command.split()[0]}: --sizes takes whole numbers (1,64,1024), got {args.sizes!r}") from None
     if sizes is not None and (not sizes or min(sizes) < 1):
         raise SystemExit(f"{command.split()[0]}: --sizes takes positive whole numbers, got {args.sizes!r}")
+    now_kwargs = None
+    if getattr(args, "now_env_kwargs", None):
+        name = command.split()[0]
+        try:
+            now_kwargs = json.loads(args.now_env_kwargs)
+        except json.JSONDecodeError as err:
+            now_kwargs = err
+        if not isinstance(now_kwargs, dict):
+            print(f"{name}: --now-env-kwargs must be a JSON object, got {args.now_env_kwargs!r}", file=sys.stderr)
+            raise SystemExit(2)
     try:
         results = run(
             args.seconds,
@@ -296,6 +314,7 @@ def main_args(args: argparse.Namespace, command: str) -> int:
             log=lambda m: print(m, file=sys.stderr),
             before=args.before,
             now=args.now,
+            now_kwargs=now_kwargs,
             device=args.device or "cpu",
             sizes=sizes,
         )

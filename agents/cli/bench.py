@@ -29,10 +29,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     """Run `ultra-spine bench`."""
     argv = ["ultra-spine", "bench"]
-    for flag in ("seconds", "json", "only", "cpu", "plot", "before", "now", "device", "sizes"):
+    for flag in ("seconds", "json", "only", "cpu", "plot", "before", "now", "now_env_kwargs", "device", "sizes"):
         value = getattr(args, flag)
         if value is not None:
-            argv += [f"--{flag}", str(value)]
+            argv += [f"--{flag.replace('_', '-')}", str(value)]
     if args.smoke:
         argv.append("--smoke")
     return run_all.main_args(args, shlex.join(argv))
