@@ -33,6 +33,32 @@ from ultra_spine_env.rotations import quat_to_mat
 #: Metres of tip position error weighed like one radian of orientation error in the feedback law
 #: (the success thresholds' ratio: 0.02 rad ~ 5 mm).
 POSITION_WEIGHT = CORRECTION_POSITION_WEIGHT
+#: `ik_feedback`'s sway damping [s] on the paper's spine (its lowest sway mode at 1.9 Hz; docs/training.md).
+SWAY_DAMPING = 0.03
+_PAPER_DESIGNS: dict[tuple, SpineDesign] = {}
+
+
+def lowest_sway_frequency(design: SpineDesign) -> float:
+    """The nominal spine's lowest sway mode [Hz], upright with the spindles at zero (`SpineDesign.sway_modes`)."""
+    frequencies, _, _ = design.sway_modes(np.zeros(design.actuation.n_spindles), design.neutral_pose)
+    return float(frequencies[0])
+
+
+def sway_damping_for(design: SpineDesign) -> float:
+    """`ik_feedback`'s default sway damping [s] on `design`: `SWAY_DAMPING`, tuned on the paper's spine, times the
+    paper spine's lowest sway frequency over this spine's (both on this design's layout and cable model): the
+    velocity feedback adds about the same damping ratio to a sway of another frequency when its gain scales with
+    the sway's period. Exactly `SWAY_DAMPING` on the paper's spine; a calibrated design takes its nominal one's.
+    On the rated spine (2.7 Hz) 0.021 s: with 0.03 s `ik_feedback` met 92 % of 60 tuning episodes there, with
+    0.021, 0.01 or none 98 % (docs/design-study.md)."""
+    nominal = getattr(design, "nominal", design)
+    key = (nominal.cable_model, repr(nominal.layout))
+    paper = _PAPER_DESIGNS.get(key)
+    if paper is None:
+        paper = _PAPER_DESIGNS[key] = SpineDesign("paper", nominal.cable_model, nominal.layout)
+    if nominal.spine_cfg == paper.spine_cfg:
+        return SWAY_DAMPING
+    return SWAY_DAMPING * lowest_sway_frequency(paper) / lowest_sway_frequency(nominal)
 
 
 #: What a baseline may take as its internal model: nothing (the nominal design), a hardware file's path, a
@@ -195,7 +221,9 @@ class IKFeedback(_Baseline):
     spindle angles (central differences of forward statics, nominal hardware), and the spindles are
     driven to phi_target + c - `sway_damping` [s] * J+ W v, v the tip's measured angular and linear
     velocity (base frame): a velocity feedback that moves the cables' rest lengths against the
-    motion of the tip, aimed at the spine's lightly damped 1.9 Hz sway. J is taken at the measured spindle
+    motion of the tip, aimed at the spine's lightly damped sway (1.9 Hz on the paper's spine; by default
+    `sway_damping_for` the design: 0.03 s there, scaled with the sway's period elsewhere). J is taken at the
+    measured spindle
     angles and
     taken again whenever they have moved more than `relinearize` [rad] from where it was last
     taken (0: at the target's angles only); its pseudo-inverse drops directions whose singular
@@ -219,11 +247,11 @@ class IKFeedback(_Baseline):
         cutoff: float = CORRECTION_CUTOFF,
         relinearize: float = 0.02,
         position_weight: float = POSITION_WEIGHT,
-        sway_damping: float = 0.03,
+        sway_damping: float | None = None,
         action_curve: str = "linear",
     ):
         super().__init__(design, structure, control_dt, action_curve)
-        self.sway_damping = sway_damping
+        self.sway_damping = sway_damping_for(design) if sway_damping is None else float(sway_damping)
         self.position_weight = position_weight
         self.gain = gain
         self.cutoff = cutoff
