@@ -95,3 +95,19 @@ def test_baselines_invert_a_cubic_action_curve(name):
             obs[k], _, _, _, info = env.step(controller.predict(obs[k])[0])
             infos.append(info)
         np.testing.assert_allclose(infos[1]["spindle_angles"], infos[0]["spindle_angles"], rtol=0, atol=1e-5)
+
+
+def test_the_sway_damping_scales_with_the_spines_sway_period():
+    """0.03 s on the paper's spine (its 1.9 Hz sway), exactly; on the rated spine the paper's frequency over its
+    own times 0.03 s; given explicitly, as given."""
+    from ultra_spine_agents.controllers.baselines import SWAY_DAMPING, lowest_sway_frequency, sway_damping_for
+
+    paper = gym.make("UltraSpine/Bend-v3").unwrapped.design
+    rated = gym.make("UltraSpine/Bend-v3", spine="rated").unwrapped.design
+    assert sway_damping_for(paper) == SWAY_DAMPING == 0.03
+    f_paper, f_rated = lowest_sway_frequency(paper), lowest_sway_frequency(rated)
+    assert 1.85 < f_paper < 1.95 and f_rated > f_paper  # the rated spine's stiffer saddles
+    assert sway_damping_for(rated) == pytest.approx(0.03 * f_paper / f_rated)
+    env = gym.make("UltraSpine/Bend-v3", spine="rated")
+    assert make_baseline("ik_feedback", env).sway_damping == pytest.approx(0.03 * f_paper / f_rated)
+    assert BASELINES["ik_feedback"].from_env(env, sway_damping=0.05).sway_damping == 0.05
