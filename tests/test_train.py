@@ -127,6 +127,11 @@ def test_every_training_code_path_runs_a_few_hundred_steps(tmp_path, config):
     for name in ("config.yml", "command.txt", "model.zip", "status.json"):
         assert (run / name).is_file(), name
     assert (run / "vecnormalize.pkl").is_file()
+    # The best model of the validation rounds (eval_freq 200 < 256 steps; a distillation's rounds keep none) with
+    # its normalisation beside it.
+    distilled = next(iter(yaml.safe_load((run / "config.yml").read_text()).values())).get("distill")
+    best = [(run / "best" / name).is_file() for name in ("best_model.zip", "best_model_vecnormalize.pkl")]
+    assert best == [not distilled] * 2
     assert json.loads((run / "status.json").read_text())["status"] == "finished"
     assert checkpoints(run)
     assert any((run / "tb").rglob("events.out.tfevents*"))

@@ -7,6 +7,7 @@ import math
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import TextIO
 
 import numpy as np
@@ -54,7 +55,14 @@ def held_out_eval_callback(
                 self.eval_env.seed(VALIDATION_SEED)  # the same episodes every round
                 self._errors = []
                 rounds = len(self.evaluations_timesteps)
+                best = self.best_mean_reward
             keep_going = super()._on_step()
+            if due and self.best_model_save_path is not None and self.best_mean_reward > best:
+                # The best model's observation normalisation beside it (best/best_model_vecnormalize.pkl, where
+                # `runs.model_files` looks): without it the best model cannot be loaded as it was validated.
+                stats = self.model.get_vec_normalize_env()
+                if stats is not None:
+                    stats.save(str(Path(self.best_model_save_path) / "best_model_vecnormalize.pkl"))
             if due and len(self.evaluations_timesteps) > rounds:
                 errors = np.array(self._errors, dtype=float)
                 point = {
