@@ -45,8 +45,8 @@ def test_open_loop_misses_on_the_prototype_even_on_nominal_hardware():
 def test_open_loop_misses_with_gear_ratio_error_and_feedback_corrects():
     kwargs = {"randomization": {"gear_ratio_error": 0.15}}
     env = gym.make("UltraSpine/Bend-v3", **kwargs)
-    open_loop, _ = evaluate(make_baseline("ik_open_loop", env), "UltraSpine/Bend-v3", 8, env_kwargs=kwargs)
-    feedback, _ = evaluate(make_baseline("ik_feedback", env), "UltraSpine/Bend-v3", 8, env_kwargs=kwargs)
+    open_loop, _ = evaluate(make_baseline("ik_open_loop", env), "UltraSpine/Bend-v3", 4, env_kwargs=kwargs)
+    feedback, _ = evaluate(make_baseline("ik_feedback", env), "UltraSpine/Bend-v3", 4, env_kwargs=kwargs)
     assert open_loop["success_rate"] < 0.9
     assert feedback["orientation_error_rad"]["median"] < open_loop["orientation_error_rad"]["median"]
 

@@ -42,7 +42,12 @@ def test_shipped_controller_loads_with_its_action_mode_and_evaluation(folder):
     assert sum(p.stat().st_size for p in folder.iterdir()) < 5e6  # a few MB at most
     policy = load_policy(folder / "model.zip")
     mode = body.get("action_mode", "speed")
-    expected = {"speed": SB3Policy, "offset": OffsetController, "feedback_offset": FeedbackOffsetController}[mode]
+    expected = {
+        "speed": SB3Policy,
+        "offset": OffsetController,
+        "feedback_offset": FeedbackOffsetController,
+        "filtered_offset": FeedbackOffsetController,
+    }[mode]
     assert isinstance(policy, expected)  # loaded through the action mode it was trained with
     saved = json.loads((folder / "evaluation.json").read_text())
     assert saved["env_id"] == env_id  # the evaluation shipped beside it is of its own env
