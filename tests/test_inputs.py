@@ -1,6 +1,6 @@
 """Bad input is refused with a clear error, as the README says: actions of a real number dtype are cast to float64
-and any other dtype raises; targets outside the workspace and twists on Bend raise ValueError naming the bound;
-the command line exits with status 2 on bad input, whichever subcommand."""
+and any other dtype raises; targets outside the workspace, twists on Bend and waypoints outside it raise ValueError
+naming the bound; the command line exits with status 2 on bad input, whichever subcommand, naming what is wrong."""
 
 import subprocess
 import sys
@@ -16,19 +16,41 @@ BEND = "UltraSpine/Bend-v3"
 ACTION = [1.0, 0.0, -1.0, 0.0]
 
 
-def _step(env_id: str, action) -> np.ndarray:
-    env = gym.make(env_id)
+@pytest.fixture(scope="module")
+def envs():
+    """One env per id, shared by the tests of this module (each resets it with its seed before use). Reset once
+    at once: Gymnasium's env checker, whose first reset a refused target would be, then loses track of the env."""
+    made = {}
+
+    def get(env_id: str):
+        if env_id not in made:
+            made[env_id] = gym.make(env_id)
+            made[env_id].reset(seed=0)
+        return made[env_id]
+
+    yield get
+    for env in made.values():
+        env.close()
+
+
+@pytest.fixture(scope="module")
+def vector_bend():
+    """A native vector env of two Bend spines, shared like `envs`."""
+    vec = gym.make_vec(BEND, num_envs=2, vectorization_mode="vector_entry_point")
+    yield vec
+    vec.close()
+
+
+def _step(env, action) -> np.ndarray:
     env.reset(seed=3)
-    obs = env.step(action)[0]
-    env.close()
-    return obs
+    return env.step(action)[0]
 
 
 @pytest.mark.parametrize("dtype", [np.int64, np.int32, np.uint8, np.float16, np.float32, np.float64])
-def test_an_action_of_any_real_dtype_is_cast_to_float64(dtype):
+def test_an_action_of_any_real_dtype_is_cast_to_float64(envs, dtype):
     action = np.array([1, 0, 1, 0] if np.issubdtype(dtype, np.unsignedinteger) else ACTION, dtype=dtype)
-    expected = _step(BEND, action.astype(np.float64))
-    assert np.array_equal(_step(BEND, action), expected)
+    expected = _step(envs(BEND), action.astype(np.float64))
+    assert np.array_equal(_step(envs(BEND), action), expected)
 
 
 @pytest.mark.parametrize(
@@ -40,64 +62,70 @@ def test_an_action_of_any_real_dtype_is_cast_to_float64(dtype):
         (np.array([1.0, None, 0.0, 0.0], dtype=object), "object"),
     ],
 )
-def test_an_action_of_another_dtype_is_refused_naming_it(action, dtype_name):
-    env = gym.make(BEND)
+def test_an_action_of_another_dtype_is_refused_naming_it(envs, vector_bend, action, dtype_name):
+    env = envs(BEND)
     env.reset(seed=0)
     with pytest.raises(ValueError, match=rf"real number type .*got {dtype_name}"):
         env.unwrapped.step(action)
-    envs = gym.make_vec(BEND, num_envs=2, vectorization_mode="vector_entry_point")
-    envs.reset(seed=0)
+    vector_bend.reset(seed=0)
     with pytest.raises(ValueError, match=rf"real number type .*got {dtype_name}"):
-        envs.step(np.stack([action, action]))
-    envs.close()
+        vector_bend.step(np.stack([action, action]))
 
 
-def test_the_vector_env_casts_integer_actions_too():
-    envs = gym.make_vec(BEND, num_envs=2, vectorization_mode="vector_entry_point")
-    envs.reset(seed=0)
-    a = envs.step(np.array([ACTION, ACTION], dtype=np.int8))[0]
-    envs.reset(seed=0)
-    b = envs.step(np.array([ACTION, ACTION], dtype=np.float64))[0]
+def test_the_vector_env_casts_integer_actions_too(vector_bend):
+    vector_bend.reset(seed=0)
+    a = vector_bend.step(np.array([ACTION, ACTION], dtype=np.int8))[0]
+    vector_bend.reset(seed=0)
+    b = vector_bend.step(np.array([ACTION, ACTION], dtype=np.float64))[0]
     assert np.array_equal(a, b)
-    envs.close()
 
 
 @pytest.mark.parametrize(
     "env_id, target, words",
     [
         (BEND, (0.3, 0.0), r"\|theta_x\|, \|theta_y\| must be <= 0.15 rad per gap .*workspace.theta_max"),
+        (BEND, (0.6, 0.6), r"\|theta_x\|, \|theta_y\| must be <= 0.15 rad per gap .*workspace.theta_max"),
         (BEND, (0.5, 0.0), r"must be <= 0.15"),  # not InfeasibleStatics: the bound is named first
         (BEND, (0.05, 0.0, 0.02), r"psi must be 0, a bend task has no twist"),
         ("UltraSpine/BendTwist-v3", (0.0, 0.0, 0.2), r"\|psi\| must be <= 0.05 rad per gap"),
+        ("UltraSpine/BendTwist-v3", (0.05, 0.0, 0.2), r"\|psi\| must be <= 0.05 rad per gap"),
+        ("UltraSpine/Track-v3", [[0.05, 0.0], [0.3, 0.0]], r"waypoints"),
     ],
 )
-def test_a_target_outside_the_workspace_is_refused_naming_the_bound(env_id, target, words):
-    env = gym.make(env_id)
+def test_a_target_outside_the_workspace_is_refused_naming_the_bound(envs, env_id, target, words):
+    env = envs(env_id)
     with pytest.raises(ValueError, match=words):
         env.reset(seed=0, options={"target": target})
-    env.close()
+    env.reset(seed=0)  # and the env still works
+    assert np.isfinite(env.step(np.zeros(4, np.float32))[0]).all()
 
 
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["ik", "--bend-x", "nan"],
-        ["ik", "--twist", "2"],
-        ["ik", "--config", "no_such_spine"],
-        ["paper", "--drag", "-1"],
-        ["bench", "--seconds", "0"],
-        ["evaluate", "--controller", "nope"],
-        ["evaluate", "--policy", "no_such_policy"],
-        ["record", "--controller", "zero", "--out", "x.txt"],
-        ["curves", "no_such_run"],
-        ["train", "--set", "hyperparams.learning_rate=abc"],
-        ["train", "--config", "no_such_config"],
-        ["evaluate", "--episodes", "many"],  # argparse's own error: also 2
-        ["no_such_command"],
-    ],
-)
-def test_bad_input_exits_with_status_2_from_every_subcommand(argv, tmp_path, monkeypatch, capsys):
-    """In this process, through `ultra-spine`'s main (the entry point's own process: the next test)."""
+CLI_CASES = [
+    (["ik", "--bend-x", "nan"], "--bend-x = nan"),
+    (["ik", "--bend-x", "0.5"], "InfeasibleStatics"),  # in range, but no tension set holds it: reported
+    (["ik", "--twist", "2"], "--twist = 2.0"),
+    (["ik", "--twist", "nan"], "--twist = nan"),
+    (["ik", "--mode", "approximate"], "argument --mode: invalid choice: 'approximate'"),
+    (["ik", "--config", "no_such_spine"], "no spine config 'no_such_spine'"),
+    (["paper", "--drag", "-1"], "--drag = -1.0 must be >= 0"),
+    (["bench", "--seconds", "0"], "--seconds must be positive"),
+    (["evaluate", "--controller", "nope"], "--controller 'nope' is not a controller"),
+    (["evaluate", "--policy", "no_such_policy"], "no policy 'no_such_policy'"),
+    (["record", "--controller", "zero", "--out", "x.txt"], "--out 'x.txt' must end in .rrd"),
+    (["curves", "no_such_run"], "no_such_run: not a run folder"),
+    (["train", "--set", "hyperparams.learning_rate=abc"], "key 'hyperparams.learning_rate': type error"),
+    (["train", "--config", "no_such_config"], "training config 'no_such_config' not found"),
+    (["evaluate", "--episodes", "many"], "argument --episodes: invalid int value"),  # argparse's own: also 2
+    (["no_such_command"], "invalid choice: 'no_such_command'"),
+]
+
+
+@pytest.mark.parametrize("argv, named", CLI_CASES, ids=[" ".join(argv) for argv, _ in CLI_CASES])
+def test_bad_input_exits_with_status_2_from_every_subcommand_naming_the_problem(
+    argv, named, tmp_path, monkeypatch, capsys
+):
+    """In this process, through `ultra-spine`'s main (the entry point's own process: the next test); the last line
+    of stderr is the command's and names the bad input."""
     from ultra_spine_agents.cli.main import main
 
     monkeypatch.chdir(tmp_path)
@@ -109,6 +137,7 @@ def test_bad_input_exits_with_status_2_from_every_subcommand(argv, tmp_path, mon
     assert code == 2, err
     last = err.strip().splitlines()[-1]
     assert "Traceback" not in err and last.startswith(("ultra-spine", "usage:")), err
+    assert named in last, err
 
 
 def test_the_entry_point_exits_with_status_2_and_no_traceback(tmp_path):

@@ -1,4 +1,5 @@
-"""Bad input fails loudly and names the problem; faults are reported; seeded runs repeat exactly."""
+"""Fuzzed actions never diverge and mutated configs are refused naming the key; seeded runs repeat exactly; a
+killed training resumes. (Bad actions, targets and command lines: tests/test_inputs.py.)"""
 
 import copy
 import fnmatch
@@ -290,31 +291,6 @@ def test_the_fuzz_draws_the_same_cases_in_another_process():
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
     assert json.loads(proc.stdout) == here
-
-
-def test_cli_flags_are_validated(capsys):
-    from ultra_spine_agents.cli.main import main
-
-    assert main(["ik", "--bend-x", "0.5"]) == 2  # infeasible: InfeasibleStatics, reported
-    with pytest.raises(SystemExit) as exit_:
-        main(["ik", "--twist", "nan"])
-    assert exit_.value.code == 2 and "--twist" in capsys.readouterr().err
-    with pytest.raises(SystemExit):
-        main(["ik", "--mode", "approximate"])
-    assert main(["ik", "--config", "no-such-spine"]) == 2
-
-
-def test_a_target_outside_the_workspace_names_the_bound():
-    env = gym.make("UltraSpine/Bend-v3")
-    with pytest.raises(ValueError, match=r"theta_y\| must be <= 0.15 rad per gap"):
-        env.reset(options={"target": (0.6, 0.6)})
-    with pytest.raises(ValueError, match="psi must be 0, a bend task has no twist"):
-        env.reset(options={"target": (0.05, 0.0, 0.02)})
-    with pytest.raises(ValueError, match="psi.* <= 0.05"):
-        gym.make("UltraSpine/BendTwist-v3").reset(options={"target": (0.05, 0.0, 0.2)})
-    with pytest.raises(ValueError, match="waypoints"):
-        gym.make("UltraSpine/Track-v3").reset(options={"target": [[0.05, 0.0], [0.3, 0.0]]})
-    env.reset(seed=0)  # and the env still works
 
 
 # --- repeatability -----------------------------------------------------------------------------------
