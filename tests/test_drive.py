@@ -1,5 +1,6 @@
-"""The spindle drive at every timestep: the current limit holds at each one, the actuation delay, eyelet friction by
-the capstan equation, and spindles mounted on the vertebrae (the prototype)."""
+"""The spindle drive: its speed-torque line and current limit, which holds at every timestep (no command winds past
+it), the actuation delay, eyelet friction by the capstan equation, and spindles mounted on the vertebrae (the
+prototype)."""
 
 import math
 
@@ -11,20 +12,46 @@ import yaml
 import ultra_spine_env  # noqa: F401
 from ultra_spine_env.config import CONFIG_DIR
 from ultra_spine_env.design import SpineDesign
-from ultra_spine_env.motor import Drive
+from ultra_spine_env.errors import ConfigError
+from ultra_spine_env.motor import Drive, Motor
 
 ENV = "UltraSpine/Bend-v3"
+MOTOR = Motor(max_torque=2.0, max_speed=1.0, no_load_speed=20.0, stall_torque=4.0)
+
+
+@pytest.mark.parametrize(
+    "command, load, speed, stalled",
+    [
+        (1.0, 0.0, 1.0, False),  # the commanded speed, well under the line
+        (15.0, 1.0, 15.0, False),  # under the line: 20 (1 - 1/4) = 15
+        (18.0, 1.0, 15.0, False),  # the line caps it
+        (-18.0, -1.0, -15.0, False),  # the same against a load of the other sign
+        (18.0, -1.0, 18.0, False),  # with the load: the command, up to the no-load speed
+        (25.0, -1.0, 20.0, False),
+        (1.0, 2.0, 0.0, True),  # at the current limit: it stalls
+        (1.0, 3.5, 0.0, True),
+        (-1.0, 3.5, -1.0, False),  # unwinding is always possible
+        (0.0, 3.5, 0.0, False),  # holding: the gearbox holds
+    ],
+)
+def test_speed_torque_line_and_current_limit(command, load, speed, stalled):
+    assert MOTOR.speed(command, load) == (pytest.approx(speed), stalled)
+
+
+def test_motor_config_errors_name_the_key():
+    with pytest.raises(ConfigError, match="max_speed"):
+        Motor(max_torque=2.0, max_speed=30.0, no_load_speed=20.0, stall_torque=4.0).validate()
+    with pytest.raises(ConfigError, match="max_torque"):
+        Motor(max_torque=5.0, max_speed=1.0, no_load_speed=20.0, stall_torque=4.0).validate()
 
 
 @pytest.fixture
-def strong_drums(tmp_path):
-    """The columns layout with drums of 3 cm (almost three times the torque per newton of tension), so that a spindle
-    winding into the spine meets a load beyond the motor's 2.586 N m well inside its travel."""
+def weak_motor(tmp_path):
+    """The columns layout with a drive limited to 1.2 N m, so that a spindle winding into the spine meets a load
+    beyond it well inside its travel."""
     layout = yaml.safe_load((CONFIG_DIR / "actuation" / "columns.yaml").read_text())
-    layout["drum_radius"] = 0.03
-    for spindle in layout["spindles"]:
-        spindle["travel"] = [-0.55, 0.55]
-    path = tmp_path / "strong.yaml"
+    layout["motor"]["max_torque"] = 1.2
+    path = tmp_path / "weak.yaml"
     path.write_text(yaml.safe_dump(layout))
     return str(path)
 
@@ -44,21 +71,33 @@ def _record_timesteps(monkeypatch):
     return seen
 
 
-def test_no_timestep_winds_against_a_torque_beyond_the_limit(strong_drums, monkeypatch):
-    env = gym.make(ENV, layout=strong_drums)
+def test_no_command_nor_timestep_winds_against_a_torque_beyond_the_limit(weak_motor, monkeypatch):
+    """Column A's spindle wound at full speed (the others hold) against a drive limited to 1.2 N m: it stops at the
+    limit within its travel (reported in info["motor_stalled"]) and stays there under the same command; no timestep
+    winds against more than the limit, though the load exceeds it; unwinding still works."""
+    env = gym.make(ENV, layout=weak_motor)
     limit = env.unwrapped.design.layout.motor.max_torque
+    assert limit == 1.2
     env.reset(seed=0)
     seen = _record_timesteps(monkeypatch)
-    stalled = False
-    for _ in range(60):  # column A winds at full speed, the others hold: the spine bends into A's cables
-        _, _, terminated, _, info = env.step(np.array([1.0, 0.0, 0.0, 0.0], np.float32))
-        stalled |= bool(info["motor_stalled"][0])
+    wind = np.array([1.0, 0.0, 0.0, 0.0], np.float32)
+    stalled_at, phi_then = None, None
+    for k in range(120):
+        _, _, terminated, _, info = env.step(wind)
         assert not terminated
+        if info["motor_stalled"][0] and stalled_at is None:
+            stalled_at, phi_then = k, info["spindle_angles"][0]
+    assert stalled_at is not None and 0 < phi_then < 1.5  # stopped before its travel
+    assert info["spindle_angles"][0] <= phi_then + 0.02  # no further (one period's motion at most)
+    assert abs(info["motor_torque"][0]) < limit + 0.1
     tau = np.array([t[0, 0] for t, _ in seen])
     moved = np.array([d[0, 0] for _, d in seen]) > 0.0
     assert tau.max() > limit  # the load did exceed the limit (the spindle is held there) ...
-    assert stalled and tau[moved].max() < limit  # ... and no timestep wound against more than the limit
+    assert tau[moved].max() < limit  # ... and no timestep wound against more than the limit
     assert tau[moved].max() > 0.95 * limit  # it wound up to it, timestep by timestep
+    before = info["spindle_angles"][0]
+    _, _, _, _, info = env.step(-wind)
+    assert info["spindle_angles"][0] == pytest.approx(before - 0.02) and not info["motor_stalled"][0]
 
 
 def test_an_actuation_delay_shifts_the_spindles_by_whole_timesteps():
