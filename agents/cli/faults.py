@@ -36,7 +36,8 @@ from pathlib import Path
 from ultra_spine_env import ENV_IDS
 from ultra_spine_env.config import did_you_mean
 
-from ..evaluation.faults import AXES, DEFAULT_AXES, FAULT_SEED, PRESET, FaultMap, default_controllers, plan_conditions
+from ..evaluation.fault_plan import AXES, DEFAULT_AXES, FAULT_SEED, PRESET, default_controllers, plan_conditions
+from ..evaluation.faults import FaultMap
 from ..evaluation.paired import env_for_policies, with_policy_observation
 from .evaluate import build_controllers, make_env, parse_controllers
 from .exits import fail

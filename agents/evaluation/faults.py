@@ -17,314 +17,63 @@ end (or at an interrupt); a map on a folder that holds one resumes it: a control
 kept where the settings (env id, seed, episodes, env version), the condition's resolved env config and the
 controller's source are the same. Locally the episodes are split over worker processes; on a Ray cluster
 (`address`) each condition is one Ray task of one CPU.
+
+The job is split by module: the plan (axes, conditions) in `fault_plan`, the episodes (runner, workers, the Ray
+task) in `fault_runner`, the outputs (faults.json's text, faults.md's tables, faults.png) in `fault_report`; this
+module holds the map itself (`FaultMap`: its record of results, resume, scheduling) and re-exports their public
+names, so `from ultra_spine_agents.evaluation.faults import AXES, plot_fault_map` keeps working.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import hashlib
 import json
-import math
-import os
-import re
-import textwrap
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import ultra_spine_env
-from ultra_spine_env.config import did_you_mean, load_spine_config, load_yaml, resolve_config
-from ultra_spine_env.env_config import EnvConfig, deep_merge, load_env_config
-from ultra_spine_env.errors import ConfigError
 
-from .episodes import EpisodeResult, json_safe, run_episode, summarize
-from .paired import ControllerSpec, make_env
+from .episodes import EpisodeResult, json_safe, summarize
+from .fault_plan import (
+    AXES,
+    DEFAULT_AXES,
+    FAULT_SEED,
+    PRESET,
+    Condition,
+    FaultAxis,
+    check_levels,
+    default_controllers,
+    lab_sensors,
+    plan_conditions,
+    resolve,
+)
+from .fault_report import ORACLE_NOTE, dumps, fault_map_markdown, plot_fault_map, write_atomic
+from .fault_runner import _Runner, _worker_episode, _worker_init, condition_task
+from .paired import ControllerSpec
 from .significance import paired_successes, wilson_interval
 
-#: Held-out seeds of the fault map (apart from training's small seeds and evaluate's 1 000 000).
-FAULT_SEED = 3_000_000
-
-#: The fault preset the map runs as one more condition (ultra_spine_env/configs/faults/lab.yaml).
-PRESET = "lab"
-
-#: What the oracle's reachable share is, as the outputs say it.
-ORACLE_NOTE = (
-    "oracle: the share of episodes whose target the best static spindle angles of the episode's drawn hardware "
-    "reach within the success thresholds, by the frictionless statics; with eyelet friction an estimate"
-)
-
-
-def lab_sensors() -> dict[str, Any]:
-    """The `sensors` block of the lab preset (configs/faults/lab.yaml), as its file has it."""
-    preset = load_yaml(resolve_config(PRESET, "faults"))
-    sensors = preset.get("sensors") if isinstance(preset, Mapping) else None
-    if not isinstance(sensors, Mapping) or not isinstance(sensors.get("pose"), Mapping):
-        raise ConfigError(f"the {PRESET} fault preset has no sensors.pose block", key="sensors")
-    return {k: dict(v) for k, v in sensors.items()}
-
-
-def _gear_ratio_error(level: float) -> dict[str, Any]:
-    return {"randomization": {"gear_ratio_error": level}}
-
-
-def _actuation_delay(level: float) -> dict[str, Any]:
-    return {"actuation_delay": level}
-
-
-def _pose_noise(level: float) -> dict[str, Any]:
-    """The lab's motion capture with both noise stds times `level` (its latency, rate and the velocities estimated
-    from the poses kept; the spindle encoders exact); at 0 exact sensors."""
-    if level == 0:
-        exact = {"position_std": 0.0, "orientation_std": 0.0, "latency": 0.0, "rate": None}
-        return {"sensors": {"pose": exact, "velocity": {"estimator": "exact"}}}
-    lab = lab_sensors()
-    pose = dict(lab["pose"])
-    for key in ("position_std", "orientation_std"):
-        pose[key] = float(pose.get(key, 0.0)) * level
-    sensors = {"pose": pose}
-    if "velocity" in lab:
-        sensors["velocity"] = dict(lab["velocity"])
-    return {"sensors": sensors}
-
-
-def _eyelet_friction(level: float) -> dict[str, Any]:
-    return {"eyelet_friction": level}
-
-
-def _spreads(level: float) -> dict[str, Any]:
-    return {"randomization": {"stiffness_spread": level, "mass_spread": level}}
-
-
-@dataclass(frozen=True)
-class FaultAxis:
-    """One fault, grown alone from off (0) through its levels.
-
-    Attributes:
-        name: the axis's name (`--axes`).
-        title: the figure panel's x label.
-        what: what the fault is in the simulator (its env keys).
-        unit: the unit of a level.
-        levels: the default levels.
-        hi: the largest level accepted (the least is 0).
-        env_kwargs: the env kwargs of the fault at a level (the other faults left at the env id's defaults).
-        scale: a level times this is what tables and figures show (in `shown`).
-        shown: the shown level's unit.
-    """
-
-    name: str
-    title: str
-    what: str
-    unit: str
-    levels: tuple[float, ...]
-    hi: float
-    env_kwargs: Callable[[float], dict[str, Any]]
-    scale: float = 1.0
-    shown: str = ""
-
-    def label(self, level: float) -> str:
-        """A level as tables show it."""
-        x = level * self.scale
-        if self.name == "pose_noise":
-            return "exact" if level == 0 else f"{x:g} × lab"
-        if self.name == "eyelet_friction":
-            return f"μ = {x:g}"
-        if self.name == "actuation_delay":
-            return f"{x:g} ms"
-        return f"±{x:g} %"
-
-
-#: The fault axes, in the map's order.
-AXES: dict[str, FaultAxis] = {
-    a.name: a
-    for a in (
-        FaultAxis(
-            "gear_ratio_error",
-            "gear-ratio error [± %]",
-            "randomization.gear_ratio_error: each drum's ratio off by a uniform draw in ±level per episode",
-            "share",
-            (0.0, 0.05, 0.1, 0.15, 0.2, 0.3),
-            0.5,
-            _gear_ratio_error,
-            100.0,
-            "%",
-        ),
-        FaultAxis(
-            "actuation_delay",
-            "actuation delay [ms]",
-            "actuation_delay: every spindle command takes effect this long after its step (fixed, rounded to "
-            "MuJoCo timesteps)",
-            "s",
-            (0.0, 0.025, 0.05, 0.1, 0.15),
-            1.0,
-            _actuation_delay,
-            1e3,
-            "ms",
-        ),
-        FaultAxis(
-            "pose_noise",
-            "pose noise [× the lab's motion capture]",
-            "sensors.pose: the lab preset's motion capture (10 ms late, 100 Hz, velocities from the poses) with its "
-            "position and orientation noise stds (0.5 mm, 2 mrad) times level; 0: exact sensors",
-            "multiple of the lab's",
-            (0.0, 0.5, 1.0, 2.0, 4.0),
-            100.0,
-            _pose_noise,
-            1.0,
-            "× lab",
-        ),
-        FaultAxis(
-            "eyelet_friction",
-            "eyelet friction μ",
-            "eyelet_friction: the routed cables' eyelets' friction coefficient (the capstan law); 0: frictionless",
-            "coefficient",
-            (0.0, 0.1, 0.2, 0.3, 0.4),
-            2.0,
-            _eyelet_friction,
-            1.0,
-            "",
-        ),
-        FaultAxis(
-            "spreads",
-            "stiffness and mass spread [± %]",
-            "randomization.stiffness_spread and mass_spread together: each cable's K and each vertebra's mass off "
-            "by a uniform draw in ±level per episode",
-            "share",
-            (0.0, 0.05, 0.1, 0.2),
-            0.5,
-            _spreads,
-            100.0,
-            "%",
-        ),
-    )
-}
-
-#: The map's conditions by default: every axis, then the preset.
-DEFAULT_AXES = (*AXES, PRESET)
-
-
-def default_controllers() -> list[str]:
-    """The baselines a map runs by default: every one of the baselines' registry but `zero`."""
-    from ..controllers.registry import BASELINES
-
-    return [name for name in BASELINES if name != "zero"]
-
-
-@dataclass
-class Condition:
-    """One condition of the map: an axis at a level (or the preset), its env kwargs and its identity.
-
-    Attributes:
-        axis: an `AXES` name, or `PRESET`.
-        level: the axis's level (in its unit), None for the preset.
-        fault_kwargs: the env kwargs of the fault alone.
-        env_kwargs: what the env is made with: `fault_kwargs` with the policies' observation keys.
-        digest: the resolved env config's digest (conditions of the same config are run once).
-        eyelet_friction: the config's eyelet friction coefficient (with friction the oracle is an estimate).
-    """
-
-    axis: str
-    level: float | None
-    fault_kwargs: dict[str, Any]
-    env_kwargs: dict[str, Any]
-    digest: str
-    eyelet_friction: float
-
-    @property
-    def label(self) -> str:
-        """The condition as tables show it."""
-        return f"{self.axis} preset" if self.level is None else AXES[self.axis].label(self.level)
-
-
-def resolve(env_id: str, env_kwargs: Mapping[str, Any]) -> tuple[EnvConfig, str, float]:
-    """(the env config of `env_id` with `env_kwargs`, its digest, its eyelet friction coefficient): two kwargs of
-    the same config (e.g. a gear-ratio error of 0 and a delay of 0) have the same digest.
-
-    Raises:
-        ConfigError: kwargs the env config refuses.
-    """
-    config = load_env_config(ultra_spine_env.ENV_IDS[env_id], **dict(env_kwargs))
-    friction = config.eyelet_friction
-    if friction is None:  # the spine config's
-        friction = load_spine_config(config.spine).eyelet_friction
-    friction = float(friction)
-    identity = repr(dataclasses.replace(config, eyelet_friction=friction, faults=None))
-    return config, hashlib.sha256(f"{env_id}\n{identity}".encode()).hexdigest()[:16], friction
-
-
-def check_levels(axis: str, levels: Sequence[float]) -> tuple[float, ...]:
-    """`levels` of the axis `axis`, checked and in ascending order.
-
-    Raises:
-        ValueError: an unknown axis, no levels, a level not finite or out of the axis's range, a repeated level.
-    """
-    if axis == PRESET:
-        raise ValueError(f"{PRESET!r} is a fault preset, one condition: it has no levels")
-    if axis not in AXES:
-        raise ValueError(f"unknown fault axis {axis!r}{did_you_mean(axis, AXES)}; expected one of {', '.join(AXES)}")
-    a = AXES[axis]
-    if not levels:
-        raise ValueError(f"{axis}: give at least one level")
-    out = []
-    for x in levels:
-        x = float(x)
-        if not math.isfinite(x) or not 0.0 <= x <= a.hi:
-            raise ValueError(f"{axis} level {x:g} is out of range: expected 0 to {a.hi:g} ({a.unit})")
-        if x in out:
-            raise ValueError(f"{axis} level {x:g} is given twice")
-        out.append(x)
-    return tuple(sorted(out))
-
-
-def plan_conditions(
-    env_id: str,
-    axes: Sequence[str] | None = None,
-    levels: Mapping[str, Sequence[float]] | None = None,
-    observation_kwargs: Mapping[str, Any] | None = None,
-) -> list[Condition]:
-    """The map's conditions: each of `axes` (default `DEFAULT_AXES`; `PRESET` names the preset) at its `levels`
-    (default: the axis's), on `env_id`, each with `observation_kwargs` (the policies' observation keys).
-
-    Raises:
-        ValueError: an unknown env id or axis, an axis named twice, levels of an axis the map leaves out, a bad
-            level (`check_levels`), or a condition the env config refuses (naming the axis and level).
-    """
-    if env_id not in ultra_spine_env.ENV_IDS:
-        raise ValueError(
-            f"{env_id!r} is not an env id{did_you_mean(env_id, ultra_spine_env.ENV_IDS)}; expected one of "
-            f"{', '.join(ultra_spine_env.ENV_IDS)}"
-        )
-    axes = list(DEFAULT_AXES if axes is None else axes)
-    if not axes:
-        raise ValueError("give at least one fault axis")
-    for name in axes:
-        if name not in AXES and name != PRESET:
-            known = [*AXES, PRESET]
-            hint = did_you_mean(name, known)
-            raise ValueError(f"unknown fault axis {name!r}{hint}; expected one of {', '.join(known)}")
-        if axes.count(name) > 1:
-            raise ValueError(f"fault axis {name!r} is named twice")
-    levels = dict(levels or {})
-    for name, values in levels.items():
-        check_levels(name, values)
-        if name not in axes:
-            raise ValueError(f"levels are given for {name!r}, which the map's axes ({', '.join(axes)}) leave out")
-    observation = dict(observation_kwargs or {})
-    out = []
-    for name in axes:
-        points = [(None, {"faults": PRESET})] if name == PRESET else []
-        if name != PRESET:
-            axis = AXES[name]
-            points = [(x, axis.env_kwargs(x)) for x in check_levels(name, levels.get(name, axis.levels))]
-        for level, fault in points:
-            kwargs = deep_merge(observation, fault)
-            try:
-                _, digest, friction = resolve(env_id, kwargs)
-            except ConfigError as err:
-                at = f"the {PRESET} preset" if level is None else f"{name} at {level:g}"
-                raise ValueError(f"{at} on {env_id}: {err}") from None
-            out.append(Condition(name, level, fault, kwargs, digest, friction))
-    return out
+__all__ = [
+    "AXES",
+    "DEFAULT_AXES",
+    "FAULT_SEED",
+    "ORACLE_NOTE",
+    "PRESET",
+    "Condition",
+    "FaultAxis",
+    "FaultMap",
+    "check_levels",
+    "condition_task",
+    "controller_entry",
+    "controller_source",
+    "default_controllers",
+    "fault_map_markdown",
+    "lab_sensors",
+    "oracle_entry",
+    "plan_conditions",
+    "plot_fault_map",
+    "resolve",
+]
 
 
 def controller_source(spec: ControllerSpec) -> dict[str, Any]:
@@ -368,88 +117,6 @@ def oracle_entry(results: Sequence[EpisodeResult], eyelet_friction: float) -> di
         "reachable_ci95": list(wilson_interval(k, len(reach))),
         "estimate": eyelet_friction > 0,
     }
-
-
-class _Runner:
-    """Runs episodes of the map's controllers, keeping the envs of the last two conditions it met (a worker meets
-    them in the map's order) and their controllers."""
-
-    def __init__(self, env_id: str, specs: Sequence[ControllerSpec]):
-        self.env_id, self.specs = env_id, tuple(specs)
-        self.envs: dict[str, Any] = {}
-        self.controllers: dict[tuple[str, int], Any] = {}
-
-    def episode(self, digest: str, env_kwargs: Mapping[str, Any], index: int, seed: int) -> EpisodeResult:
-        env = self.envs.get(digest)
-        if env is None:
-            while len(self.envs) >= 2:
-                old = next(iter(self.envs))
-                self.envs.pop(old).close()
-                self.controllers = {k: v for k, v in self.controllers.items() if k[0] != old}
-            env = self.envs[digest] = make_env(self.env_id, dict(env_kwargs))
-        key = (digest, index)
-        if key not in self.controllers:
-            self.controllers[key] = self.specs[index].build(env)
-        return run_episode(env, self.controllers[key], seed)
-
-    def close(self) -> None:
-        for env in self.envs.values():
-            env.close()
-        self.envs.clear()
-        self.controllers.clear()
-
-
-_WORKER: dict[str, _Runner] = {}
-
-
-def _worker_init(env_id: str, specs: tuple[ControllerSpec, ...]) -> None:
-    """A worker process: one core (torch's threads), Ctrl-C left to the main process (which stops the pool)."""
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    if any(s.kind == "policy" for s in specs):
-        import torch
-
-        torch.set_num_threads(1)
-    _WORKER["runner"] = _Runner(env_id, specs)
-
-
-def _worker_episode(digest: str, env_kwargs: dict, index: int, seed: int) -> EpisodeResult:
-    return _WORKER["runner"].episode(digest, env_kwargs, index, seed)
-
-
-def condition_task(
-    env_id: str, env_kwargs: Mapping[str, Any], specs: Sequence[ControllerSpec], episodes: int, seed: int
-) -> dict[str, list[EpisodeResult]]:
-    """One condition's episodes of every controller of `specs`, in this process (a Ray task's body).
-
-    Returns:
-        {label: results in seed order}.
-    """
-    if any(s.kind == "policy" for s in specs):
-        import torch
-
-        torch.set_num_threads(1)
-    runner = _Runner(env_id, specs)
-    try:
-        return {
-            s.label: [runner.episode("", env_kwargs, i, seed + k) for k in range(episodes)] for i, s in enumerate(specs)
-        }
-    finally:
-        runner.close()
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
-def _dumps(document: Mapping[str, Any]) -> str:
-    """JSON, indented, with lists of plain values (an episode's successes) on one line each."""
-    text = json.dumps(document, indent=2, ensure_ascii=False)
-    scalar = r"(?:true|false|null|-?[0-9.eE+-]+)"
-    return re.sub(rf"\[\s+({scalar}(?:,\s+{scalar})*)\s+\]", lambda m: "[" + re.sub(r",\s+", ", ", m[1]) + "]", text)
 
 
 class FaultMap:
@@ -739,136 +406,7 @@ class FaultMap:
         anything is done)."""
         self.out.mkdir(parents=True, exist_ok=True)
         doc = self.document()
-        _write_atomic(self.out / self.JSON, _dumps(doc) + "\n")
-        _write_atomic(self.out / self.MARKDOWN, fault_map_markdown(doc) + "\n")
+        write_atomic(self.out / self.JSON, dumps(doc) + "\n")
+        write_atomic(self.out / self.MARKDOWN, fault_map_markdown(doc) + "\n")
         if figure and self.entries:
             plot_fault_map(doc, self.out / self.FIGURE)
-
-
-def _pct(x: float | None) -> str:
-    return "-" if x is None else f"{100 * x:.0f} %"
-
-
-def _levels(doc: Mapping[str, Any]) -> list[tuple[str, str, dict[str, Any]]]:
-    """(fault, level as shown, level entry) of every condition of a map's document, axes then presets."""
-    rows = []
-    for name, axis in doc["axes"].items():
-        for lv in axis["levels"]:
-            rows.append((name, AXES[name].label(lv["level"]) if name in AXES else str(lv["level"]), lv))
-    for name, lv in doc["presets"].items():
-        rows.append((f"{name} preset", "all its faults", lv))
-    return rows
-
-
-def fault_map_markdown(doc: Mapping[str, Any]) -> str:
-    """The map's tables (Markdown): per condition the oracle's reachable share and each controller's success rate
-    with its Wilson 95 % interval; then the means of the final tip errors."""
-    labels = list(doc["controllers"])
-    head = (
-        f"Fault map on {doc['env_id']}: {doc['episodes']} paired episodes per condition and controller from seed "
-        f"{doc['seed']} (episode i reset with seed + i in every condition); each fault alone, the others at the env "
-        f"id's defaults. Success rate (Wilson 95 % interval); * differs from the fault-free condition at p < 0.05 "
-        f"(exact McNemar on the paired episodes); {ORACLE_NOTE} (marked ≈)."
-    )
-    if not any(lv.get("fault_free") for _, _, lv in _levels(doc)):
-        head += " The map has no fault-free condition (a level 0): no comparison."
-    if not doc.get("complete"):
-        head += " Not run yet: -."
-    lines = [head, "", "| fault | level | oracle: reachable | " + " | ".join(labels) + " |"]
-    lines.append("|---|---|---|" + "---|" * len(labels))
-    errors = ["| fault | level | " + " | ".join(labels) + " |", "|---|---|" + "---|" * len(labels)]
-    for fault, level, lv in _levels(doc):
-        oracle = lv.get("oracle")
-        reach = "-" if oracle is None else ("≈ " if oracle.get("estimate") else "") + _pct(oracle["reachable_share"])
-        cells, errs = [], []
-        for label in labels:
-            c = lv["controllers"].get(label)
-            if c is None:
-                cells.append("-")
-                errs.append("-")
-                continue
-            lo, hi = c["success_ci95"]
-            star = "*" if (c.get("vs_fault_free") or {}).get("mcnemar_p", 1.0) < 0.05 else ""
-            cells.append(f"{_pct(c['success_rate'])}{star} ({100 * lo:.0f}-{100 * hi:.0f})")
-            rot, pos = c["orientation_error_mean_rad"], c["position_error_mean_m"]
-            errs.append("-" if rot is None else f"{1e3 * rot:.1f} / {1e3 * pos:.2f}")
-        lines.append(f"| {fault} | {level} | {reach} | " + " | ".join(cells) + " |")
-        errors.append(f"| {fault} | {level} | " + " | ".join(errs) + " |")
-    lines += ["", "Final tip errors, mean over the episodes: orientation [mrad] / position [mm].", "", *errors]
-    return "\n".join(lines)
-
-
-def plot_fault_map(doc: Mapping[str, Any], path: str | Path) -> None:
-    """The map's figure: one panel per axis, success rate against the fault's level, a line per controller with its
-    Wilson 95 % band and the oracle's reachable share dashed; the presets as a last panel of bars (with their
-    intervals). Drawn with matplotlib's Agg canvas: no display needed."""
-    import numpy as np
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    labels = list(doc["controllers"])
-    panels = list(doc["axes"]) + (["presets"] if doc["presets"] else [])
-    cols = min(3, len(panels))
-    rows = math.ceil(len(panels) / cols)
-    inches = max(4.6 * cols, 6.4)  # a single panel wide enough for the title and the legend
-    fig = Figure(figsize=(inches, 3.6 * rows + 1.1), dpi=120, layout="constrained")
-    FigureCanvasAgg(fig)
-    grid = np.atleast_1d(fig.subplots(rows, cols, squeeze=False).ravel())
-    colours = {label: f"C{i % 10}" for i, label in enumerate(labels)}
-    for ax in grid[len(panels) :]:
-        ax.set_visible(False)
-    for ax, name in zip(grid, panels):
-        ax.set_ylim(-0.02, 1.02)
-        ax.yaxis.set_major_formatter(lambda y, _: f"{100 * y:.0f} %")
-        ax.grid(alpha=0.3)
-        if name == "presets":
-            presets = doc["presets"]
-            width = 0.8 / max(1, len(labels))
-            for j, lv in enumerate(presets.values()):
-                for k, label in enumerate(labels):
-                    c = lv["controllers"].get(label)
-                    if c is None:
-                        continue
-                    lo, hi = c["success_ci95"]
-                    x = j - 0.4 + width * (k + 0.5)
-                    y = c["success_rate"]
-                    ax.bar(x, y, width * 0.9, color=colours[label], yerr=[[y - lo], [hi - y]], capsize=3)
-                oracle = lv.get("oracle")
-                if oracle is not None:
-                    ax.hlines(oracle["reachable_share"], j - 0.45, j + 0.45, colors="black", linestyles="--")
-            ax.set_xticks(range(len(presets)))
-            ax.set_xticklabels([f"{p} preset" for p in presets])
-            ax.set_title("the preset: every fault at once", fontsize=10)
-            continue
-        axis = AXES[name]
-        levels = doc["axes"][name]["levels"]
-        for label in labels:
-            pts = [(lv["level"] * axis.scale, lv["controllers"][label]) for lv in levels if label in lv["controllers"]]
-            if not pts:
-                continue
-            x = np.array([p for p, _ in pts])
-            y = np.array([c["success_rate"] for _, c in pts])
-            band = np.array([c["success_ci95"] for _, c in pts])
-            ax.plot(x, y, "o-", color=colours[label], lw=1.5, ms=3.5)
-            ax.fill_between(x, band[:, 0], band[:, 1], color=colours[label], alpha=0.15, lw=0)
-        pts = [(lv["level"] * axis.scale, lv["oracle"]) for lv in levels if lv.get("oracle")]
-        if pts:
-            x = [p for p, _ in pts]
-            ax.plot(x, [o["reachable_share"] for _, o in pts], "--", color="black", lw=1.2)
-        ax.set_xlabel(axis.title)
-        ax.set_title(name, fontsize=10)
-    for ax in grid[::cols]:
-        ax.set_ylabel("success")
-    from matplotlib.lines import Line2D
-
-    handles = [Line2D([], [], color=colours[label], marker="o", ms=3.5, label=label) for label in labels]
-    handles.append(Line2D([], [], color="black", ls="--", label="oracle: reachable share"))
-    entry = 0.6 + 0.065 * max(len(h.get_label()) for h in handles)  # an entry's width at 8 pt [in], roughly
-    ncols = max(1, min(len(handles), int(inches // entry)))
-    fig.legend(handles=handles, loc="outside lower center", ncols=ncols, fontsize=8, frameon=False)
-    title = (
-        f"{doc['env_id']}: success as one fault grows (the others off), {doc['episodes']} paired episodes per point "
-        f"from seed {doc['seed']}; bands: Wilson 95 %"
-    )
-    fig.suptitle(textwrap.fill(title, int(inches * 12)), fontsize=10)
-    fig.savefig(path)
