@@ -299,8 +299,8 @@ def main_args(args: argparse.Namespace, command: str) -> int:
         name = command.split()[0]
         try:
             now_kwargs = json.loads(args.now_env_kwargs)
-        except json.JSONDecodeError as err:
-            now_kwargs = err
+        except json.JSONDecodeError:
+            now_kwargs = None  # not JSON: refused below with the rest
         if not isinstance(now_kwargs, dict):
             print(f"{name}: --now-env-kwargs must be a JSON object, got {args.now_env_kwargs!r}", file=sys.stderr)
             raise SystemExit(2)

@@ -120,8 +120,8 @@ class OracleFiltered(OracleFeedback, IKFiltered):
     def act(self, obs: np.ndarray, index: int, extra: np.ndarray | None = None) -> np.ndarray:
         if index not in self._predictors and self.env is not None:  # the episode's first action: its true delay
             delay = self.env.plant.hardware.spine(index).delay
-            self.known_delay = 0 if delay is None else int(round(float(delay) / self.design.timestep))
-            self.known_delay = min(self.known_delay, self.delay_bound)
+            steps = 0 if delay is None else int(round(float(delay) / self.design.timestep))
+            self.known_delay = min(steps, self.delay_bound)
         return super().act(obs, index, extra)
 
 
